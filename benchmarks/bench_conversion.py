@@ -5,7 +5,8 @@
 
 On the same trials and codec settings (LeRobot's: g=2, crf=30, SVT-AV1 preset 12), in one run:
   (a) converter  `convert_release`: trials in parallel, streamed decode -> encode, LeRobot metadata,
-                 `aggregate_datasets`, validation (reported with and without the validation pass);
+                 `aggregate_datasets`, its validation (frames counted from packets; reported with
+                 and without the validation pass);
   (b) plain      LeRobot's documented path: `LeRobotDataset.create` (lerobot-record's image writer:
                  4 threads a camera), `add_frame` per sample (PNG files), `save_episode` per trial
                  (its default parallel encoding: a process per camera);
@@ -20,7 +21,6 @@ trials the benchmark falls back to synthetic ones (printed).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import multiprocessing
 import os
@@ -48,11 +48,6 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=os.cpu_count(), help="converter/floor workers")
     parser.add_argument("--repeats", type=int, default=1, help="interleaved repetitions of every variant")
     parser.add_argument("--variants", default=",".join(VARIANTS), help="subset of converter,plain,floor")
-    parser.add_argument(
-        "--feature-sync",
-        action="store_true",
-        help="also time the converter inside conversion.feature_sync.incremental_feature_sync()",
-    )
     parser.add_argument("--child", help=argparse.SUPPRESS)
     parser.add_argument("--out", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -71,8 +66,6 @@ def main() -> int:
         print(f"machine: {machine()}")
         print(f"trials {args.trials} from {raw}, {args.workers} workers, {args.repeats} repetition(s)")
         variants = args.variants.split(",")
-        if args.feature_sync and "converter" in variants:
-            variants.insert(variants.index("converter") + 1, "converter+sync")
         for codec in args.codecs.split(","):
             _compare(raw, args, codec, variants, work)
     finally:
@@ -137,8 +130,7 @@ def _child(args) -> int:
     trials = _parse_trials(args.trials)
     codec = args.codecs
     run = {
-        "converter": lambda: _run_converter(args.raw_dir, trials, codec, args.workers, args.out, False),
-        "converter+sync": lambda: _run_converter(args.raw_dir, trials, codec, args.workers, args.out, True),
+        "converter": lambda: _run_converter(args.raw_dir, trials, codec, args.workers, args.out),
         "plain": lambda: _run_plain(args.raw_dir, trials, codec, args.out),
         "floor": lambda: _run_floor(args.raw_dir, trials, codec, args.workers, args.out),
     }[args.child]
@@ -165,9 +157,8 @@ def _episodes(raw: Path, trials: list[int]):
         )
 
 
-def _run_converter(raw: Path, trials: list[int], codec: str, workers: int, out: Path, sync: bool) -> dict:
+def _run_converter(raw: Path, trials: list[int], codec: str, workers: int, out: Path) -> dict:
     from lerobot_dvrk.conversion import convert
-    from lerobot_dvrk.conversion.feature_sync import incremental_feature_sync
 
     parts = {"aggregate_s": 0.0, "validate_s": 0.0}
 
@@ -185,10 +176,9 @@ def _run_converter(raw: Path, trials: list[int], codec: str, workers: int, out: 
     convert.aggregate_datasets = timing("aggregate_s", convert.aggregate_datasets)
     convert.validate_dataset = timing("validate_s", convert.validate_dataset)
     start = time.perf_counter()
-    with incremental_feature_sync() if sync else contextlib.nullcontext():
-        report = convert.convert_release(
-            raw, "bench/converter", out, trials=trials, workers=workers, vcodec=codec
-        )
+    report = convert.convert_release(
+        raw, "bench/converter", out, trials=trials, workers=workers, vcodec=codec
+    )
     wall = time.perf_counter() - start
     return {"wall_s": wall, "frames": _frames(out), "trials": report.trials, **parts}
 

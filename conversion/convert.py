@@ -162,7 +162,8 @@ def _convert_into(
         )
     write_release_metadata(built, release.calibration, report, release.raw_dir, vcodec, __version__)
     write_card(built, repo_id)
-    problems = validate_dataset(built, repo_id)
+    # Packets, not a full decode: these files were just written by the encoder and their frames counted.
+    problems = validate_dataset(built, repo_id, decode_all=False)
     if problems:
         raise RuntimeError(f"converted dataset for {root} failed validation:\n  " + "\n  ".join(problems))
     move_into_place(built, root, overwrite)

@@ -1,6 +1,12 @@
 """`lerobot-dvrk validate ROOT`: the checks a converted dataset must pass, also run by every conversion.
 
 Each check appends readable problems; an empty list means the dataset is sound.
+
+Video frames are counted per episode either by decoding every frame (`decode_all`, the default of the
+command: a downloaded or edited dataset earns nothing less) or from the container's packets, one per
+frame, with LeRobot's loader still decoding frames of every camera (what a conversion runs on the
+files its encoder has just written and counted: a full decode would cost it 15-20% of an AV1
+conversion, docs/performance.md).
 """
 
 from __future__ import annotations
@@ -14,14 +20,20 @@ import numpy as np
 import pandas as pd
 
 from lerobot_dvrk.conversion.card import CALIBRATION_JSON
+from lerobot_dvrk.conversion.feature_sync import incremental_feature_sync
 from lerobot_dvrk.lerobot_compat import CODEBASE_VERSION, LeRobotDataset, LeRobotDatasetMetadata
 from lerobot_dvrk.schema import ACTION, CAMERAS, IMAGE_KEYS, STATE, VECTOR_FEATURES
 
 _TS_TOL = 1e-4  # float32 timestamps
 
 
-def validate_dataset(root: Path | str, repo_id: str | None = None) -> list[str]:
-    root = Path(root)
+def validate_dataset(root: Path | str, repo_id: str | None = None, decode_all: bool = True) -> list[str]:
+    """Every problem found in the dataset at `root`; `decode_all=False` counts frames by packets."""
+    with incremental_feature_sync():  # LeRobot's metadata loads: linear, not quadratic, in the columns
+        return _validate(Path(root), repo_id, decode_all)
+
+
+def _validate(root: Path, repo_id: str | None, decode_all: bool) -> list[str]:
     if not (root / "meta" / "info.json").is_file():
         return [f"{root}: no meta/info.json: not a LeRobot dataset"]
     info = json.loads((root / "meta" / "info.json").read_text())
@@ -41,7 +53,7 @@ def validate_dataset(root: Path | str, repo_id: str | None = None) -> list[str]:
     )
     problems += _check_features(info)
     problems += _check_rows(data, episodes, meta)
-    problems += _check_videos(root, episodes, meta)
+    problems += _check_videos(root, episodes, meta, _frame_times if decode_all else _packet_times)
     problems += _check_stats(meta)
     problems += _check_calibration(root)
     problems += _check_loading(repo_id, root, meta)
@@ -88,15 +100,15 @@ def _check_rows(data: pd.DataFrame, episodes: pd.DataFrame, meta) -> list[str]:
     return problems
 
 
-def _check_videos(root: Path, episodes: pd.DataFrame, meta) -> list[str]:
-    """Decode every video file and count the frames of each episode by presentation time."""
+def _check_videos(root: Path, episodes: pd.DataFrame, meta, frame_times) -> list[str]:
+    """Count the frames of each episode of every video file by presentation time."""
     problems = []
     for key in meta.video_keys:
         files = episodes.groupby([f"videos/{key}/chunk_index", f"videos/{key}/file_index"])
         for (chunk, file), eps in files:
             path = root / meta.video_path.format(video_key=key, chunk_index=chunk, file_index=file)
             try:
-                times = _frame_times(path)
+                times = frame_times(path)
             except (av.error.FFmpegError, FileNotFoundError, IndexError) as err:
                 problems.append(f"{path.relative_to(root)}: cannot be decoded: {err}")
                 continue
@@ -113,10 +125,19 @@ def _check_videos(root: Path, episodes: pd.DataFrame, meta) -> list[str]:
 
 
 def _frame_times(path: Path) -> np.ndarray:
+    """Presentation times (s) of every decoded frame."""
     with av.open(str(path)) as container:
         stream = container.streams.video[0]
         stream.thread_type = "AUTO"
         return np.array([float(f.pts * f.time_base) for f in container.decode(stream)])
+
+
+def _packet_times(path: Path) -> np.ndarray:
+    """Presentation times (s) of the stream's packets, read without decoding (the flush packet has none)."""
+    with av.open(str(path)) as container:
+        stream = container.streams.video[0]
+        pts = [packet.pts for packet in container.demux(stream) if packet.pts is not None]
+        return np.sort(np.array(pts, dtype=np.float64) * float(stream.time_base))
 
 
 def _check_stats(meta) -> list[str]:
@@ -184,10 +205,15 @@ def _check_loading(repo_id: str, root: Path, meta) -> list[str]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("root", type=Path, help="dataset folder (the one holding meta/info.json)")
     parser.add_argument("--repo-id", help="repo id to load it under (default: local/<folder name>)")
+    parser.add_argument(
+        "--packets-only",
+        action="store_true",
+        help="count video frames from the container's packets instead of decoding every frame (fast)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    problems = validate_dataset(args.root, args.repo_id)
+    problems = validate_dataset(args.root, args.repo_id, decode_all=not args.packets_only)
     if problems:
         print(f"{args.root}: {len(problems)} problem(s)")
         for problem in problems:

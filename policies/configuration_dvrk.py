@@ -85,6 +85,10 @@ class DvrkConfig(PreTrainedConfig):
         step_scale_m: a typical per-step motion of arm 2 (it moves <= 0.2 mm a step, 0.12 mm on average):
             the unit of the delta output, of the previous-command inputs and of the position loss.
         step_scale_rad: the rotation counterpart of `step_scale_m`.
+        max_step_m: the largest position step arm 2 is ever commanded: the teleoperation caps the
+            command at 0.2 mm from the current position (all 30 public trials: max 0.200013 mm, 24% of
+            the steps at the cap). In delta mode the predicted step is projected onto that ball, which can
+            only bring a prediction nearer the command. None = no limit. Not in the paper.
         loss: "mse" (paper's CNN) or "l1" (the paper's MAE, for its recurrent models) on the position
             error in step units and the rotation angle in step units.
         rotation_loss_weight: weight of the rotation term relative to the position term.
@@ -119,6 +123,7 @@ class DvrkConfig(PreTrainedConfig):
     output_mode: str = "delta"
     step_scale_m: float = 1e-4
     step_scale_rad: float = 1e-3
+    max_step_m: float | None = 2e-4
     loss: str = "mse"
     rotation_loss_weight: float = 1.0
 
@@ -145,6 +150,8 @@ class DvrkConfig(PreTrainedConfig):
             )
         if self.crop_shape is not None and (len(self.crop_shape) != 2 or min(self.crop_shape) <= 0):
             raise ValueError(f"crop_shape must be (height, width) with positive sides, got {self.crop_shape}")
+        if self.max_step_m is not None and self.max_step_m <= 0:
+            raise ValueError(f"max_step_m must be positive (or None), got {self.max_step_m}")
         if self.image_size is not None and self.image_size < 16:
             raise ValueError(f"image_size must be at least 16 pixels, got {self.image_size}")
 

@@ -66,6 +66,7 @@ class DvrkPolicy(PreTrainedPolicy):
             config.loss,
             config.rotation_loss_weight,
             dataset_stats,
+            config.max_step_m,
         )
         self.latent_encoder = LatentEncoder(config)
 
@@ -122,9 +123,15 @@ class DvrkPolicy(PreTrainedPolicy):
         holds the n_obs_steps previous commands (then the target, ignored) and `action_is_pad` marks
         the missing ones.
         """
-        self.eval()
+        self._ensure_eval()
         pose = self._predict_pose(batch, self.inference_views(batch))
         return self.pose.action_to_normalized(pose).unsqueeze(1)
+
+    def _ensure_eval(self) -> None:
+        """Inference runs in eval mode (like LeRobot's policies); switching only when needed saves a
+        walk over every sub-module per control step (~1 ms of a ~5 ms step on a CPU core)."""
+        if self.training:
+            self.eval()
 
     def target_pose(self, batch: dict[str, Tensor], views: Views) -> Tensor:
         """The next pose (metres) each sample is trained on: the last entry of a windowed action."""
@@ -247,7 +254,7 @@ class DvrkRecurrentPolicy(DvrkPolicy):
         The first call of an episode fills the window with copies of its frame, as LeRobot pads a
         training window at an episode's start.
         """
-        self.eval()
+        self._ensure_eval()
         state = batch[OBS_STATE]
         frame = self.frame_features(self.inference_views(batch), state)
         entry = (frame, self.pose.state_to_raw(state), self._last_command)

@@ -35,11 +35,13 @@ class PoseCodec(nn.Module):
         loss: str,
         rotation_loss_weight: float,
         dataset_stats: dict | None = None,
+        max_step_m: float | None = None,
     ):
         super().__init__()
         self.output_mode = output_mode
         self.step_scale_m = step_scale_m
         self.step_scale_rad = step_scale_rad
+        self.max_step_m = max_step_m
         self.loss = loss
         self.rotation_loss_weight = rotation_loss_weight
         for name in ("state", "action"):
@@ -77,7 +79,7 @@ class PoseCodec(nn.Module):
         The quaternion is normalised and given the sign of the current orientation's.
         """
         if self.output_mode == "delta":
-            position = state_raw[..., :3] + output[..., :3] * self.step_scale_m
+            position = state_raw[..., :3] + self.limit_step(output[..., :3] * self.step_scale_m)
             step = rotations.from_rotation_vector(output[..., 3:6] * self.step_scale_rad)
             quaternion = rotations.multiply(state_raw[..., 3:], step)
         else:
@@ -85,6 +87,17 @@ class PoseCodec(nn.Module):
             position, quaternion = raw[..., :3], raw[..., 3:]
         quaternion = rotations.align_sign(rotations.unit(quaternion), state_raw[..., 3:])
         return torch.cat([position, quaternion], dim=-1)
+
+    def limit_step(self, step: Tensor) -> Tensor:
+        """Project a position step (..., 3) in metres onto the ball of radius `max_step_m`.
+
+        Every recorded command lies in that ball around the current position, and projecting onto a
+        convex set that holds the target never moves a prediction away from it.
+        """
+        if self.max_step_m is None:
+            return step
+        norm = step.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+        return step * (self.max_step_m / norm).clamp(max=1.0)
 
     def steps_from(self, poses: Tensor, reference: Tensor) -> Tensor:
         """Poses (S, T, 7) relative to reference poses (S, 7), in step units: position (3) and the

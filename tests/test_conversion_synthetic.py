@@ -1,7 +1,9 @@
 """The converter on synthetic trials: contents, sync, videos, calibration and LeRobot loading."""
 
 import json
+import shutil
 
+import av
 import numpy as np
 import pytest
 from conversion_checks import (
@@ -61,6 +63,33 @@ def test_first_frame_is_the_one_where_logging_starts(synthetic_dataset, syntheti
 
 def test_validation_passes_and_counts_every_video_frame(synthetic_dataset):
     assert validate_dataset(synthetic_dataset, REPO) == []
+    assert validate_dataset(synthetic_dataset, REPO, decode_all=False) == []
+
+
+def _drop_last_packets(path, n: int) -> None:
+    """Rewrite an mp4 without its last n packets (a well-formed file that lacks frames)."""
+    copy = path.with_name("short.mp4")
+    with av.open(str(path)) as src, av.open(str(copy), "w") as dst:
+        stream = src.streams.video[0]
+        out = dst.add_stream_from_template(stream)
+        packets = [p for p in src.demux(stream) if p.pts is not None]
+        for packet in packets[:-n]:
+            packet.stream = out
+            dst.mux(packet)
+    copy.replace(path)
+
+
+@pytest.mark.parametrize("decode_all", [True, False])
+def test_validation_catches_missing_and_truncated_video_frames(synthetic_dataset, tmp_path, decode_all):
+    root = tmp_path / "copy"
+    shutil.copytree(synthetic_dataset, root)
+    videos = sorted((root / "videos").rglob("*.mp4"))
+    _drop_last_packets(videos[0], 3)
+    truncated = videos[-1].read_bytes()
+    videos[-1].write_bytes(truncated[: len(truncated) // 2])
+    problems = "\n".join(validate_dataset(root, REPO, decode_all=decode_all))
+    assert "(trial 4) decodes to" in problems and "expected" in problems
+    assert str(videos[-1].relative_to(root)) in problems
 
 
 def test_loading_gives_six_images_and_all_vectors(synthetic_dataset):

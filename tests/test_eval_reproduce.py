@@ -52,6 +52,16 @@ def test_training_job_trains_on_train_trials_only(tmp_path):
     assert args["policy.type"] == "dvrk_rnn" and args["policy.freeze_encoder"] == "true"
     assert args["policy.encoder_checkpoint"] == str(tmp_path / "c")
     assert job.command.startswith("lerobot-train --dataset.repo_id=local/x")
+    cached = training_job(
+        run, PRESETS["paper"], tmp_path, "local/x", [0], 10, tmp_path / "o", frame_cache=tmp_path
+    )
+    assert (
+        cached.arguments
+        == training_job(run, PRESETS["paper"], tmp_path, "local/x", [0], 10, tmp_path / "o").arguments
+    )
+    assert cached.command.startswith(
+        f"lerobot-dvrk train --frame-cache {tmp_path} -- --dataset.repo_id=local/x"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +94,7 @@ def test_reproduce_writes_results_with_split_baselines_and_paper_column(tiny):
         "not found",
         "baseline: hold",
         "test trials 4",
-        "lerobot-train",
+        "lerobot-dvrk train --frame-cache",  # the runs train from the frame cache
     ):
         assert text in page
 

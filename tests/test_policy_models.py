@@ -136,6 +136,23 @@ def test_untrained_delta_policy_holds_the_current_pose(policy_type):
     torch.testing.assert_close(action, obs[STATE], atol=1e-4, rtol=0)
 
 
+@pytest.mark.parametrize("max_step_m", [2e-4, None])
+def test_delta_step_is_projected_onto_the_command_cap(max_step_m):
+    """A step beyond max_step_m keeps its direction at that length; shorter steps are untouched."""
+    policy = build("dvrk_cnn", max_step_m=max_step_m)
+    with torch.no_grad():
+        policy.head.out.bias.copy_(torch.tensor([30.0, -40.0, 0.0, 0, 0, 0]))  # 5 mm in step units
+    obs = observation(3)
+    step = (policy.pose.action_to_raw(policy.select_action(obs)) - policy.pose.state_to_raw(obs[STATE]))[
+        :, :3
+    ]
+    expected = 5e-3 if max_step_m is None else max_step_m
+    torch.testing.assert_close(step.norm(dim=-1), torch.full((3,), expected), rtol=1e-3, atol=0)
+    torch.testing.assert_close(step[:, 0] / step[:, 1], torch.full((3,), -0.75), rtol=1e-3, atol=0)
+    small = torch.tensor([[1e-4, -5e-5, 2e-5]])
+    torch.testing.assert_close(policy.pose.limit_step(small), small)
+
+
 def test_absolute_output_has_unit_quaternion_with_the_state_sign():
     policy = build("dvrk_cnn", output_mode="absolute")
     perturb_heads(policy)
@@ -212,6 +229,7 @@ def test_recurrent_forward_rejects_a_single_frame():
         ({"cameras": ["p1_left"], "holdout_camera": "p1_left"}, "no training camera"),
         ({"camera_mode": "fused", "holdout_camera": "p1_left"}, "fused"),
         ({"output_mode": "relative"}, "output_mode"),
+        ({"max_step_m": 0.0}, "max_step_m"),
     ],
 )
 def test_bad_config_is_refused(overrides, message):

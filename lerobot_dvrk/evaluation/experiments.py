@@ -55,21 +55,20 @@ class Preset:
     backbones: tuple[tuple[str, str], ...]
     """Experiment 1: (the paper's name, this package's encoder)."""
     cnn: Budget
-    heavy_cnn: Budget
-    """For the encoders in `heavy_encoders` (VGG-sized), which a CPU cannot afford at `cnn`'s length."""
     recurrent: Budget
     n_obs_steps: int
     num_workers: int
     vcodec: str
     """Codec of the conversion `reproduce --raw-dir` runs (decoding speed matters on a CPU)."""
-    heavy_encoders: frozenset[str] = frozenset()
+    encoder_budgets: tuple[tuple[str, Budget], ...] = ()
+    """Feed-forward budgets of the encoders that cannot afford `cnn`'s (the big backbones on a CPU)."""
     pooled_eval_cameras: tuple[str, ...] = CAMERAS
     extra_policy_args: tuple[tuple[str, str], ...] = ()
 
     def budget(self, policy_type: str, encoder: str) -> Budget:
         if policy_type != "dvrk_cnn":
             return self.recurrent
-        return self.heavy_cnn if encoder in self.heavy_encoders else self.cnn
+        return dict(self.encoder_budgets).get(encoder, self.cnn)
 
 
 PAPER_BACKBONES = (
@@ -94,7 +93,6 @@ PRESETS: dict[str, Preset] = {
         main_encoder="paper_cnn",
         backbones=(*PAPER_BACKBONES, ("ResNet", "resnet50")),
         cnn=Budget(batch_size=6, epochs=7),
-        heavy_cnn=Budget(batch_size=6, epochs=7),
         recurrent=Budget(batch_size=6, epochs=40),
         n_obs_steps=4,
         num_workers=8,
@@ -103,26 +101,36 @@ PRESETS: dict[str, Preset] = {
     "cpu": Preset(
         name="cpu",
         description=(
-            "Sized for ~1 hour on 2 CPU cores over the 30 public trials: 64x64 inputs; one random view "
-            "per item (the views are still pooled over the data set); the CPU encoder `small_cnn` for "
-            "experiments 2-4; ResNet18 for the paper's ResNet; CNNs 400 steps of batch 16, the VGG-sized "
-            "encoders (custom CNN, VGG19) 120 steps of batch 8, recurrent models 150 steps of batch 8 "
-            "over a 4-frame window; pooled models evaluated on the three left cameras (one per stereo "
-            "pair) instead of all six; h264 videos."
+            "Sized for ~1 hour on 2 CPU cores over the 30 public trials, training from a 64x64 frame "
+            "cache: 64x64 inputs; one random view per item (the views are still pooled over the data "
+            "set); the CPU encoder `small_cnn` for experiments 2-4; ResNet18 for the paper's ResNet; "
+            "feed-forward `small_cnn` 1000 steps of batch 32 (~1.3 epochs of 25 trials), AlexNet 1000, "
+            "MobileNetV2 500 and ResNet18 300 steps of batch 32, the VGG-sized custom CNN and VGG19 "
+            "200 steps of batch 8 (these two cost ~0.1 s a sample on 2 cores); recurrent models 1500 "
+            "steps of batch 32 over a 4-frame window, trained with MSE instead of the paper's MAE (on "
+            "these trials MAE left the worst held-out step 25% further off: GRU MaxPE 0.268 vs 0.212 "
+            "mm); pooled models evaluated on the three left cameras (one per stereo pair) instead of "
+            "all six; h264 videos."
         ),
         device="cpu",
         image_size=64,
         camera_mode="random",
         main_encoder="small_cnn",
         backbones=(*PAPER_BACKBONES, ("ResNet", "resnet18")),
-        cnn=Budget(batch_size=16, steps=400),
-        heavy_cnn=Budget(batch_size=8, steps=120),
-        recurrent=Budget(batch_size=8, steps=150),
+        cnn=Budget(batch_size=32, steps=1000),
+        recurrent=Budget(batch_size=32, steps=1500),
         n_obs_steps=4,
         num_workers=2,
         vcodec="h264",
-        heavy_encoders=frozenset({"paper_cnn", "vgg19"}),
+        encoder_budgets=(
+            ("paper_cnn", Budget(batch_size=8, steps=200)),
+            ("vgg19", Budget(batch_size=8, steps=200)),
+            ("alexnet", Budget(batch_size=32, steps=1000)),
+            ("mobilenet_v2", Budget(batch_size=32, steps=500)),
+            ("resnet18", Budget(batch_size=32, steps=300)),
+        ),
         pooled_eval_cameras=("p1_left", "p2_left", "p3_left"),
+        extra_policy_args=(("loss", "mse"),),
     ),
     "tiny": Preset(
         name="tiny",
@@ -133,7 +141,6 @@ PRESETS: dict[str, Preset] = {
         main_encoder="small_cnn",
         backbones=(*PAPER_BACKBONES, ("ResNet", "resnet18")),
         cnn=Budget(batch_size=2, steps=2),
-        heavy_cnn=Budget(batch_size=2, steps=2),
         recurrent=Budget(batch_size=2, steps=2),
         n_obs_steps=2,
         num_workers=0,

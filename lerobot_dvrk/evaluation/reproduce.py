@@ -3,9 +3,10 @@
     lerobot-dvrk reproduce --raw-dir <Data> --out results/ [--preset cpu|paper|tiny]
     lerobot-dvrk reproduce --dataset.root <converted> --out results/ --experiments 2,4
 
-Trains every run with `lerobot-train`, evaluates it with `lerobot-dvrk evaluate`'s rollout beside
-the baselines, and writes `<out>/results.json`, `<out>/runs/<run>/eval/` (metrics, tables, plots)
-and the results page (default docs/results.md). Finished checkpoints are reused on a re-run.
+Trains every run with `lerobot-train` (from a frame cache: `lerobot-dvrk train`), evaluates it with
+`lerobot-dvrk evaluate`'s rollout beside the baselines, and writes `<out>/results.json`,
+`<out>/runs/<run>/eval/` (metrics, tables, plots) and the results page (default docs/results.md).
+Finished checkpoints are reused on a re-run.
 """
 
 from __future__ import annotations
@@ -44,6 +45,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default=None, help="torch device instead of the preset's")
     parser.add_argument("--results-md", type=Path, default=Path("docs") / "results.md")
     parser.add_argument("--retrain", action="store_true", help="retrain runs that already have a checkpoint")
+    parser.add_argument(
+        "--frame-cache",
+        type=Path,
+        default=None,
+        help="frame cache the runs train from (default: <out>/frame_cache/<size>px, built by the first run)",
+    )
+    parser.add_argument(
+        "--no-frame-cache",
+        action="store_true",
+        help="train with plain lerobot-train, decoding the videos in every run (slow on a CPU)",
+    )
     add_threads_argument(parser)
 
 
@@ -60,6 +72,9 @@ def run(args: argparse.Namespace) -> int:
 
     train_episodes = data.episode_indices(list(split.train))
     train_frames = sum(data.length(t) for t in split.train)
+    frame_cache = None
+    if not args.no_frame_cache:
+        frame_cache = args.frame_cache or args.out / "frame_cache" / f"{preset.image_size}px"
     checkpoints: dict[str, Path] = {}
     commands: dict[str, str] = {}
     trainings: dict[str, str] = {}
@@ -80,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
                 args.out / "runs" / r.name / "train",
                 steps=args.steps,
                 encoder_checkpoint=checkpoints[r.encoder_from] if r.encoder_from else None,
+                frame_cache=frame_cache,
             )
             checkpoints[r.name] = train(job, retrain=args.retrain)
             commands[r.name] = job.command
@@ -155,7 +171,7 @@ def _evaluate(
 
 
 def _training_summary(arguments: tuple[str, ...]) -> str:
-    keep = ("--steps=", "--batch_size=", "--policy.image_size=", "--policy.camera_mode=")
+    keep = ("--steps=", "--batch_size=", "--policy.image_size=", "--policy.camera_mode=", "--policy.loss=")
     return ", ".join(a.removeprefix("--") for a in arguments if a.startswith(keep))
 
 
@@ -178,4 +194,6 @@ def _command_line(args: argparse.Namespace) -> str:
     for flag, value in (("--runs", args.runs), ("--steps", args.steps), ("--device", args.device)):
         if value is not None:
             words += [flag, str(value)]
+    if args.no_frame_cache:
+        words.append("--no-frame-cache")
     return shlex.join(words)

@@ -1,7 +1,10 @@
 """Training a run through LeRobot's own entry point: `lerobot-train` in a subprocess.
 
 A subprocess per run keeps runs independent (memory, threads, logging) and leaves a log and the exact
-command beside each checkpoint, so any row of the results can be re-trained by hand.
+command beside each checkpoint, so any row of the results can be re-trained by hand. Runs go through
+`lerobot-dvrk train` (lerobot-train with its frames from the frame cache, lerobot_dvrk.cached_training):
+the same training, but the videos are decoded once for all runs of a reproduction instead of 6-24
+frames per item per run, which on a CPU is most of a run's time (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -24,14 +27,24 @@ class TrainingJob:
     run: Run
     output_dir: Path
     arguments: tuple[str, ...]
+    """lerobot-train's arguments."""
+    frame_cache: Path | None = None
+    """The frame cache folder to train from; None = plain lerobot-train decoding the videos."""
 
     @property
     def checkpoint(self) -> Path:
         return self.output_dir / CHECKPOINT
 
     @property
+    def launcher(self) -> list[str]:
+        """The command before lerobot-train's arguments."""
+        if self.frame_cache is None:
+            return ["lerobot-train"]
+        return ["lerobot-dvrk", "train", "--frame-cache", str(self.frame_cache), "--"]
+
+    @property
     def command(self) -> str:
-        return shlex.join(["lerobot-train", *self.arguments])
+        return shlex.join([*self.launcher, *self.arguments])
 
 
 def training_job(
@@ -44,6 +57,7 @@ def training_job(
     output_dir: Path,
     steps: int | None = None,
     encoder_checkpoint: Path | None = None,
+    frame_cache: Path | None = None,
 ) -> TrainingJob:
     """The `lerobot-train` arguments of one run: its policy settings, the preset's size, the train trials."""
     budget = preset.budget(run.policy_type, run.encoder)
@@ -73,7 +87,7 @@ def training_job(
         f"--log_freq={max(1, n_steps // 10)}",
         "--wandb.enable=false",
     ]
-    return TrainingJob(run, output_dir, tuple(arguments))
+    return TrainingJob(run, output_dir, tuple(arguments), frame_cache)
 
 
 def train(job: TrainingJob, retrain: bool = False) -> Path:
@@ -91,7 +105,7 @@ def train(job: TrainingJob, retrain: bool = False) -> Path:
         out.write(job.command + "\n")
         out.flush()
         code = subprocess.call(
-            [sys.executable, "-m", "lerobot.scripts.lerobot_train", *job.arguments],
+            [sys.executable, "-m", *_module_launcher(job), *job.arguments],
             stdout=out,
             stderr=subprocess.STDOUT,
             env=env,
@@ -100,3 +114,10 @@ def train(job: TrainingJob, retrain: bool = False) -> Path:
         tail = "\n".join(log.read_text().splitlines()[-25:])
         raise RuntimeError(f"[{job.run.name}] lerobot-train failed (exit {code}); log {log}:\n{tail}")
     return job.checkpoint
+
+
+def _module_launcher(job: TrainingJob) -> list[str]:
+    """`job.launcher` as `python -m` arguments, so the run uses this interpreter's environment."""
+    if job.frame_cache is None:
+        return ["lerobot.scripts.lerobot_train"]
+    return ["lerobot_dvrk.cached_training", "--frame-cache", str(job.frame_cache)]
