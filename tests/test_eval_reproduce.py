@@ -80,6 +80,7 @@ def test_reproduce_writes_results_with_split_baselines_and_paper_column(tiny):
     out, stdout = tiny
     results = json.loads((out / "results.json").read_text())
     assert results["split"]["train"] == [1, 2, 3] and results["split"]["test"] == [4]
+    assert results["wall_minutes"] > 0
     assert "split: train trials 1-3; test trials 4" in stdout
     assert [r["name"] for r in results["runs"]] == RUNS.split(",")
     for row in results["runs"]:
@@ -95,8 +96,25 @@ def test_reproduce_writes_results_with_split_baselines_and_paper_column(tiny):
         "baseline: hold",
         "test trials 4",
         "lerobot-dvrk train --frame-cache",  # the runs train from the frame cache
+        "min.",  # "..., which took N min."
     ):
         assert text in page
+
+
+@pytest.mark.slow
+def test_render_only_rewrites_the_page_with_the_paper_figures(tiny, tmp_path, monkeypatch):
+    from lerobot_dvrk.cli import main
+    from lerobot_dvrk.evaluation import results_doc
+
+    out, _ = tiny
+    run = json.loads((out / "results.json").read_text())["runs"][0]
+    figures = {(run["experiment"], run["label"]): {"AvgPE_mm": 0.4321}}
+    monkeypatch.setattr(results_doc, "PAPER_FIGURES", figures)
+    page = tmp_path / "results.md"
+    before = (out / "results.json").read_bytes()
+    assert main(["reproduce", "--out", str(out), "--render-only", "--results-md", str(page)]) == 0
+    assert "0.4321" in page.read_text() and "0.4321" not in (out / "results.md").read_text()
+    assert (out / "results.json").read_bytes() == before  # nothing re-run, nothing rewritten
 
 
 @pytest.mark.slow

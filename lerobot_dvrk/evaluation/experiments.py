@@ -104,13 +104,14 @@ PRESETS: dict[str, Preset] = {
             "Sized for ~1 hour on 2 CPU cores over the 30 public trials, training from a 64x64 frame "
             "cache: 64x64 inputs; one random view per item (the views are still pooled over the data "
             "set); the CPU encoder `small_cnn` for experiments 2-4; ResNet18 for the paper's ResNet; "
-            "feed-forward `small_cnn` 1000 steps of batch 32 (~1.3 epochs of 25 trials), AlexNet 1000, "
-            "MobileNetV2 500 and ResNet18 300 steps of batch 32, the VGG-sized custom CNN and VGG19 "
-            "200 steps of batch 8 (these two cost ~0.1 s a sample on 2 cores); recurrent models 1500 "
-            "steps of batch 32 over a 4-frame window, trained with MSE instead of the paper's MAE (on "
-            "these trials MAE left the worst held-out step 25% further off: GRU MaxPE 0.268 vs 0.212 "
-            "mm); pooled models evaluated on the three left cameras (one per stereo pair) instead of "
-            "all six; h264 videos."
+            "feed-forward `small_cnn` 1000 steps of batch 32 (7.4 epochs of the 25 training trials' "
+            "4,351 frames; the paper: 7), AlexNet 1000, MobileNetV2 500 and ResNet18 300 steps of batch "
+            "32, the VGG-sized custom CNN and VGG19 200 steps of batch 8 (these two cost ~0.1 s a "
+            "sample on 2 cores); recurrent models 1500 steps of batch 32 (11 epochs) over a 4-frame "
+            "window, trained with MSE instead of the paper's MAE (a mean rather than a median hedges "
+            "the worst steps, where the baselines are hardest to beat; docs/evaluation.md); pooled "
+            "models evaluated on the three left cameras (one per stereo pair) instead of all six; h264 "
+            "videos when reproduce converts (--raw-dir)."
         ),
         device="cpu",
         image_size=64,

@@ -15,6 +15,7 @@ import argparse
 import datetime as dt
 import json
 import shlex
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -31,7 +32,7 @@ DEFAULT_REPO_ID = "local/dvrk_needle_insertion"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    source = parser.add_mutually_exclusive_group(required=True)
+    source = parser.add_mutually_exclusive_group()  # one of them is needed unless --render-only
     source.add_argument("--raw-dir", type=Path, help="a raw d-lfd Data/ folder, converted into <out>/dataset")
     source.add_argument("--dataset.root", dest="dataset_root", type=Path, help="an already converted dataset")
     parser.add_argument("--dataset.repo_id", dest="repo_id", default=DEFAULT_REPO_ID)
@@ -56,10 +57,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="train with plain lerobot-train, decoding the videos in every run (slow on a CPU)",
     )
+    parser.add_argument(
+        "--render-only",
+        action="store_true",
+        help="only re-write the results page from <out>/results.json (e.g. after filling PAPER_FIGURES)",
+    )
     add_threads_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.render_only:
+        return _render_only(args.out / "results.json", args.results_md)
+    if not (args.raw_dir or args.dataset_root):
+        raise SystemExit("reproduce: give --raw-dir or --dataset.root (or --render-only)")
+    started = time.monotonic()
     set_threads(args.threads)
     preset = PRESETS[args.preset]
     if args.device:
@@ -116,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
         },
         "thresholds": {"threshold_mm": DEFAULT_THRESHOLD_MM, "threshold_deg": DEFAULT_THRESHOLD_DEG},
         "runs": rows,
+        "wall_minutes": round((time.monotonic() - started) / 60, 1),
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
@@ -125,6 +137,21 @@ def run(args: argparse.Namespace) -> int:
     for row in rows:
         print(f"[{row['name']}] {row['verdict']['text']}")
     print(f"wrote {args.out / 'results.json'} and {args.results_md}")
+    return 0
+
+
+def _render_only(results_json: Path, results_md: Path) -> int:
+    """Re-render a finished reproduction: its figures as recorded, the paper's figures and the preset's
+    description as the code has them now (each table's training column shows what every run did)."""
+    if not results_json.is_file():
+        raise FileNotFoundError(f"{results_json}: no results to render; run reproduce without --render-only")
+    results = json.loads(results_json.read_text())
+    name = results["preset"]["name"]
+    if name in PRESETS:
+        results["preset"]["description"] = PRESETS[name].description
+    results_md.parent.mkdir(parents=True, exist_ok=True)
+    results_md.write_text(render(results))
+    print(f"wrote {results_md} from {results_json}")
     return 0
 
 
