@@ -129,7 +129,7 @@ class DvrkPolicy(PreTrainedPolicy):
 
     def _ensure_eval(self) -> None:
         """Inference runs in eval mode (like LeRobot's policies); switching only when needed saves a
-        walk over every sub-module per control step (~1 ms of a ~5 ms step on a CPU core)."""
+        walk over every sub-module on every control step."""
         if self.training:
             self.eval()
 

@@ -126,7 +126,6 @@ PRESETS: dict[str, Preset] = {
         encoder_budgets=(
             ("paper_cnn", Budget(batch_size=8, steps=200)),
             ("vgg19", Budget(batch_size=8, steps=200)),
-            ("alexnet", Budget(batch_size=32, steps=1000)),
             ("mobilenet_v2", Budget(batch_size=32, steps=500)),
             ("resnet18", Budget(batch_size=32, steps=300)),
         ),
