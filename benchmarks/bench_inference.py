@@ -8,8 +8,10 @@ numpy observation -> tensors -> preprocessor -> `select_action` -> postprocessor
 input features of consecutive dataset frames as a robot hands them (uint8 HxWx3 images of every
 camera the policy lists, the 7-d state). Policies at their defaults, freshly initialised (latency does
 not depend on the weights); `reset()` once, then warm-up calls, then the timed ones. Each policy and
-torch thread setting runs in its own child process. The robot samples at 25 Hz (40 ms a step);
-target for dvrk_lstm at defaults: p99 < 10 ms.
+torch thread setting runs in its own child process, left alone while it runs: it reports its own peak
+RSS, as the PSS sampler of the other benchmarks stalls the process it reads (measure.py) and put
+milliseconds into the tail here. The robot samples at 25 Hz (40 ms a step); target for dvrk_lstm at
+defaults: p99 < 10 ms.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from fixtures import POLICY_TYPES, bench_dataset, make_policy_setup
-from measure import emit, load, machine, run_child
+from measure import emit, load, machine, own_peak_rss_gib, run_child
 
 FRAMES = 40
 """Distinct observations, cycled: consecutive frames of the first episode."""
@@ -50,14 +52,14 @@ def main() -> int:
         for threads in args.threads.split(","):
             child = [__file__, "--child", policy, "--thread-setting", threads, "--root", str(root)]
             child += ["--repo-id", args.repo_id, "--calls", str(args.calls), "--warmup", str(args.warmup)]
-            result, peak = run_child(child)
-            result.update(peak_gib=round(peak, 2), load_before=load())
+            result, _ = run_child(child, sample_memory=False)
+            result.update(load_after=load())
             rows.append(result)
             print(f"  {json.dumps(result)}", flush=True)
-    print(f"\n  {'policy':<11}{'threads':>8}{'p50 ms':>8}{'p99 ms':>8}{'max ms':>8}{'peak GiB':>9}")
+    print(f"\n  {'policy':<11}{'threads':>8}{'p50 ms':>8}{'p99 ms':>8}{'max ms':>8}{'peak RSS GiB':>13}")
     for r in rows:
         print(f"  {r['policy']:<11}{r['threads']:>8}{r['p50_ms']:>8.2f}{r['p99_ms']:>8.2f}{r['max_ms']:>8.2f}"
-              f"{r['peak_gib']:>9.2f}")  # fmt: skip
+              f"{r['peak_rss_gib']:>13.2f}")  # fmt: skip
     print(f"  ({args.calls} calls each after {args.warmup} warm-up; 25 Hz robot = 40 ms a step)\n{load()}")
     return 0
 
@@ -104,6 +106,7 @@ def _measure(args, root: Path) -> dict:
         "p99_ms": float(np.percentile(timed, 99)),
         "max_ms": float(timed.max()),
         "calls": args.calls,
+        "peak_rss_gib": round(own_peak_rss_gib(), 2),
     }
 
 

@@ -2,7 +2,10 @@
 
 The benchmarks run each measured variant in a child process (`run_child`), so its peak memory (the
 proportional set size summed over the child and its own workers) is its own, not the accumulation of
-everything measured before it in the parent.
+everything measured before it in the parent. Sampling PSS is not free for the child: every read of its
+smaps_rollup walks its page tables under its memory-map lock (stalling its page faults meanwhile) and
+takes a core. Latency benchmarks therefore switch the sampler off and have the child report its own
+peak resident set size (`own_peak_rss_gib`, a kernel counter that costs nothing to keep).
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import resource
 import subprocess
 import sys
 import threading
@@ -91,25 +95,39 @@ class PeakMemory:
 
 
 def run_process(
-    command: list[str], timeout_s: float | None = None, with_stderr: bool = False
-) -> tuple[str, float]:
+    command: list[str], timeout_s: float | None = None, with_stderr: bool = False, sample_memory: bool = True
+) -> tuple[str, float | None]:
     """Run `command` from the repo root; returns its stdout (and stderr if `with_stderr`, else that
-    passes through) and its peak memory in GiB (PSS summed over it and its descendants)."""
+    passes through) and its peak memory in GiB (PSS summed over it and its descendants), None when
+    not `sample_memory`."""
     stderr = subprocess.STDOUT if with_stderr else None
     proc = subprocess.Popen(
         command, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=stderr, text=True, env=os.environ.copy()
     )
-    with PeakMemory(proc.pid) as memory:
+    if sample_memory:
+        with PeakMemory(proc.pid) as memory:
+            out, _ = proc.communicate(timeout=timeout_s)
+        peak = memory.peak_bytes / 2**30
+    else:
         out, _ = proc.communicate(timeout=timeout_s)
+        peak = None
     if proc.returncode != 0:
         raise RuntimeError(f"benchmark step {command} failed with exit code {proc.returncode}")
-    return out, memory.peak_bytes / 2**30
+    return out, peak
 
 
-def run_child(args: list[str], timeout_s: float | None = None) -> tuple[dict, float]:
-    """Run `python <args>`; returns the JSON its last stdout line holds, and its peak memory in GiB."""
-    out, peak = run_process([sys.executable, *args], timeout_s)
+def run_child(
+    args: list[str], timeout_s: float | None = None, sample_memory: bool = True
+) -> tuple[dict, float | None]:
+    """Run `python <args>`; returns the JSON its last stdout line holds, and its peak memory in GiB
+    (None when not `sample_memory`)."""
+    out, peak = run_process([sys.executable, *args], timeout_s, sample_memory=sample_memory)
     return json.loads(out.strip().splitlines()[-1]), peak
+
+
+def own_peak_rss_gib() -> float:
+    """Peak resident set size of this process so far (Linux reports ru_maxrss in KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
 
 
 def emit(result: dict) -> None:

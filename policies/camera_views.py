@@ -35,7 +35,10 @@ class Views:
 def gather_views(batch: dict[str, Tensor], cameras: list[str], mode: str, with_calibration: bool) -> Views:
     """Arrange the batch's camera images into samples; `lead` is () per frame or (T,) per window."""
     state = batch[OBS_STATE]
-    images = torch.stack([batch[image_key(c)] for c in cameras], dim=1)  # (B, K, *lead, 3, H, W)
+    if len(cameras) == 1:  # a view, not a copy: the common inference case, one camera per control step
+        images = batch[image_key(cameras[0])].unsqueeze(1)
+    else:
+        images = torch.stack([batch[image_key(c)] for c in cameras], dim=1)  # (B, K, *lead, 3, H, W)
     calibration = None
     if with_calibration:
         every_camera = batch[calibration_pose_key("arm2")]

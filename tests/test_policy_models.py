@@ -121,6 +121,15 @@ def test_holdout_camera_is_the_only_one_read_at_inference():
         assert moved == (camera == "p3_right"), camera
 
 
+def test_one_inference_camera_is_a_view_of_the_batch_not_a_copy():
+    # select_action reads one camera per control step; copying its full-size frame cost ~0.1 ms a step.
+    policy = build("dvrk_lstm", inference_camera="p2_left")
+    obs = observation(1)
+    views = policy.inference_views(obs)
+    assert views.images.shape == (1, 1, *obs[image_key("p2_left")].shape[1:])
+    assert views.images.data_ptr() == obs[image_key("p2_left")].data_ptr()
+
+
 def test_inference_camera_flag_selects_the_view():
     policy = build("dvrk_cnn", inference_camera="p2_left")
     assert policy.config.inference_cameras == ["p2_left"]
