@@ -173,7 +173,7 @@ def _run_converter(raw: Path, trials: list[int], codec: str, workers: int, out: 
         return wrapper
 
     # Instrumentation only: the converter runs unchanged, these two calls are timed on the way.
-    convert.aggregate_datasets = timing("aggregate_s", convert.aggregate_datasets)
+    convert.merge_shards = timing("aggregate_s", convert.merge_shards)
     convert.validate_dataset = timing("validate_s", convert.validate_dataset)
     start = time.perf_counter()
     report = convert.convert_release(

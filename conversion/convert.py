@@ -32,6 +32,7 @@ from lerobot_dvrk.conversion.raw_layout import (
     read_start_offsets,
 )
 from lerobot_dvrk.conversion.validate import validate_dataset
+from lerobot_dvrk.conversion.video_concat import deferred_video_concat
 from lerobot_dvrk.lerobot_compat import aggregate_datasets
 from lerobot_dvrk.schema import CAMERAS
 
@@ -155,11 +156,7 @@ def _convert_into(
     built = work / "dataset"
     if built.exists():
         shutil.rmtree(built)
-    shards = [j.shard for j in jobs if j.files.trial in report.trials]
-    with incremental_feature_sync():  # LeRobot's metadata loads: linear, not quadratic, in the stats columns
-        aggregate_datasets(
-            repo_ids=[repo_id] * len(shards), aggr_repo_id=repo_id, roots=shards, aggr_root=built
-        )
+    merge_shards([j.shard for j in jobs if j.files.trial in report.trials], repo_id, built)
     write_release_metadata(built, release.calibration, report, release.raw_dir, vcodec, __version__)
     write_card(built, repo_id)
     # Packets, not a full decode: these files were just written by the encoder and their frames counted.
@@ -168,6 +165,20 @@ def _convert_into(
         raise RuntimeError(f"converted dataset for {root} failed validation:\n  " + "\n  ".join(problems))
     move_into_place(built, root, overwrite)
     return report
+
+
+def merge_shards(shards: list[Path], repo_id: str, built: Path) -> None:
+    """LeRobot's `aggregate_datasets` of the trial shards, in shard order, into a new dataset at `built`.
+
+    Two scoped fixes take out the costs that grew fastest: LeRobot's metadata loads build their
+    features column by column (not quadratic in the 257 stats columns), and every camera's video file
+    is concatenated once at the end instead of re-muxed on every appended shard (not quadratic in
+    the number of trials).
+    """
+    with incremental_feature_sync(), deferred_video_concat():
+        aggregate_datasets(
+            repo_ids=[repo_id] * len(shards), aggr_repo_id=repo_id, roots=shards, aggr_root=built
+        )
 
 
 def _check_paths(raw_dir: Path, root: Path, overwrite: bool) -> None:

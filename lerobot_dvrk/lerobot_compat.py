@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
+from lerobot.datasets import aggregate as aggregate_module  # conversion.video_concat swaps two of its names
 from lerobot.datasets.aggregate import aggregate_datasets
 from lerobot.datasets.compute_stats import compute_episode_stats, get_feature_stats
 from lerobot.datasets.lerobot_dataset import CODEBASE_VERSION, LeRobotDataset, LeRobotDatasetMetadata
@@ -59,6 +60,7 @@ __all__ = [
     "PolicyFeature",
     "PreTrainedConfig",
     "aggregate_datasets",
+    "aggregate_module",
     "codec_options",
     "compute_episode_stats",
     "create_lerobot_dataset_card",

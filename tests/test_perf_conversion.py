@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+import contextlib
+import shutil
 from fractions import Fraction
 
 import av
 import datasets
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pytest
 
 from lerobot_dvrk.conversion.feature_sync import incremental_feature_sync
 from lerobot_dvrk.conversion.image_stats import ImageStats
+from lerobot_dvrk.conversion.video_concat import deferred_video_concat
 from lerobot_dvrk.conversion.video_io import VideoWriter, iter_frames, iter_video_frames
-from lerobot_dvrk.lerobot_compat import get_feature_stats
+from lerobot_dvrk.lerobot_compat import INFO_PATH, aggregate_module, get_feature_stats
+from lerobot_dvrk.schema import CAMERAS
 
 
 @pytest.mark.parametrize(
@@ -131,3 +136,78 @@ def test_incremental_feature_sync_restores_datasets_on_error():
         assert datasets.Features.__setitem__ is not original
         raise RuntimeError("inside")
     assert datasets.Features.__setitem__ is original
+
+
+@pytest.fixture(scope="module")
+def trial_shards(synthetic_raw, tmp_path_factory) -> list:
+    """Three one-trial shards as the converter's workers write them (h264)."""
+    from lerobot_dvrk.conversion.calibration import read_calibration
+    from lerobot_dvrk.conversion.dataset_writer import write_shard
+    from lerobot_dvrk.conversion.episode import build_episode
+    from lerobot_dvrk.conversion.raw_layout import TrialFiles, read_start_offsets
+
+    base = tmp_path_factory.mktemp("shards")
+    offsets, calibration = read_start_offsets(synthetic_raw), read_calibration(synthetic_raw)
+    shards = []
+    for trial in (1, 2, 3):
+        episode = build_episode(
+            TrialFiles(trial, synthetic_raw / str(trial)), offsets.get(trial), calibration
+        )
+        write_shard(episode, base / f"trial-{trial}", "local/shards", "h264")
+        shards.append(base / f"trial-{trial}")
+    return shards
+
+
+def _aggregate(shards, out, deferred: bool, video_mb: float | None):
+    from lerobot_dvrk.lerobot_compat import aggregate_datasets
+
+    with incremental_feature_sync(), deferred_video_concat() if deferred else contextlib.nullcontext():
+        aggregate_datasets(
+            repo_ids=["local/shards"] * len(shards),
+            aggr_repo_id="local/shards",
+            roots=shards,
+            aggr_root=out,
+            video_files_size_in_mb=video_mb,
+        )
+    return out
+
+
+def _packets(path) -> list[tuple]:
+    with av.open(str(path)) as container:
+        return [
+            (p.pts, p.dts, p.duration, p.is_keyframe, bytes(p))
+            for p in container.demux(video=0)
+            if p.dts is not None
+        ]
+
+
+@pytest.mark.parametrize("rotate", [False, True], ids=["one-file", "rotating"])
+def test_deferred_video_concat_gives_lerobots_dataset(trial_shards, tmp_path, rotate):
+    """Same video files, packets and episode metadata as LeRobot's append-per-shard aggregation."""
+    video_mb = None
+    if rotate:  # room for about two trials per file: LeRobot must start new files the same way
+        one = max(p.stat().st_size for p in trial_shards[0].rglob("*.mp4")) / 2**20
+        video_mb = 2.5 * one
+    plain = _aggregate(trial_shards, tmp_path / "plain", deferred=False, video_mb=video_mb)
+    deferred = _aggregate(trial_shards, tmp_path / "deferred", deferred=True, video_mb=video_mb)
+    videos = sorted(p.relative_to(plain) for p in plain.rglob("*.mp4"))
+    assert videos == sorted(p.relative_to(deferred) for p in deferred.rglob("*.mp4"))
+    assert (len(videos) > len(CAMERAS)) == rotate
+    for video in videos:
+        assert _packets(deferred / video) == _packets(plain / video), video
+    for table in ("meta/episodes/chunk-000/file-000.parquet", "data/chunk-000/file-000.parquet"):
+        pd.testing.assert_frame_equal(pd.read_parquet(deferred / table), pd.read_parquet(plain / table))
+    assert (deferred / INFO_PATH).read_text() == (plain / INFO_PATH).read_text()
+
+
+def test_deferred_video_concat_writes_nothing_after_an_error(trial_shards, tmp_path):
+    video = next(trial_shards[0].rglob("*.mp4"))
+    target = tmp_path / "target.mp4"
+    shutil.copy(video, target)
+    size, original = target.stat().st_size, aggregate_module.concatenate_video_files
+    with pytest.raises(RuntimeError), deferred_video_concat():
+        aggregate_module.concatenate_video_files([target, video], target)
+        assert aggregate_module.get_file_size_in_mb(target) == pytest.approx(2 * size / 2**20)
+        raise RuntimeError("aggregation failed")
+    assert aggregate_module.concatenate_video_files is original
+    assert target.stat().st_size == size
