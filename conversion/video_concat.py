@@ -13,18 +13,27 @@ with the same timestamps (tested against the pairwise path), in time linear in t
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from lerobot_dvrk.lerobot_compat import aggregate_module
 
+PATCHED_NAMES = ("concatenate_video_files", "get_file_size_in_mb")
+"""The two names of LeRobot 0.4.4's aggregate module that the block swaps."""
+
 
 @contextmanager
 def deferred_video_concat() -> Iterator[None]:
     """Within the block, `aggregate_datasets` queues its video appends; on a clean exit each
     destination file is concatenated once. On an error nothing is concatenated (the caller discards
-    the half-built dataset anyway)."""
+    the half-built dataset anyway). A LeRobot whose aggregate module lacks those names keeps its own
+    append path: the same dataset, only slower."""
+    if not all(hasattr(aggregate_module, name) for name in PATCHED_NAMES):
+        logging.info("LeRobot's aggregate_datasets differs from 0.4.4's: its video appends run unchanged")
+        yield
+        return
     concatenate, file_size_mb = aggregate_module.concatenate_video_files, aggregate_module.get_file_size_in_mb
     queued: dict[Path, list[Path]] = {}
 

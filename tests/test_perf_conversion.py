@@ -211,3 +211,11 @@ def test_deferred_video_concat_writes_nothing_after_an_error(trial_shards, tmp_p
         raise RuntimeError("aggregation failed")
     assert aggregate_module.concatenate_video_files is original
     assert target.stat().st_size == size
+
+
+def test_deferred_video_concat_leaves_an_unknown_lerobot_alone(monkeypatch):
+    monkeypatch.delattr(aggregate_module, "get_file_size_in_mb")
+    original = aggregate_module.concatenate_video_files
+    with deferred_video_concat():
+        assert aggregate_module.concatenate_video_files is original
+    assert not hasattr(aggregate_module, "get_file_size_in_mb")
