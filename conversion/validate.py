@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import av
@@ -100,7 +101,9 @@ def _check_rows(data: pd.DataFrame, episodes: pd.DataFrame, meta) -> list[str]:
     return problems
 
 
-def _check_videos(root: Path, episodes: pd.DataFrame, meta, frame_times) -> list[str]:
+def _check_videos(
+    root: Path, episodes: pd.DataFrame, meta, frame_times: Callable[[Path], np.ndarray]
+) -> list[str]:
     """Count the frames of each episode of every video file by presentation time."""
     problems = []
     for key in meta.video_keys:
