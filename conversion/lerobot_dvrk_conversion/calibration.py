@@ -9,10 +9,12 @@ objects (MATLAB's IntrinsicMatrix is the transpose of K) and are for the 640x480
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import scipy.io
 
 from lerobot_dvrk.core.geometry import (
@@ -20,9 +22,20 @@ from lerobot_dvrk.core.geometry import (
     ROTATION_TOLERANCE,
     homogeneous,
     matrices_to_poses,
+    poses_to_matrices,
     rotation_defect,
 )
-from lerobot_dvrk.core.schema import ARMS, CAMERAS, STEREO_PAIRS
+from lerobot_dvrk.core.schema import (
+    ARMS,
+    CALIBRATION_INTRINSICS,
+    CAMERA_INTRINSICS_NAMES,
+    CAMERAS,
+    CAPTURE_HEIGHT_WIDTH,
+    POSE_NAMES,
+    STEREO_PAIRS,
+    calibration_pose_key,
+    camera_slice,
+)
 from lerobot_dvrk_conversion.errors import RawDataError
 
 
@@ -151,3 +164,40 @@ def _check_transform(m: np.ndarray, path: Path) -> None:
         raise RawDataError(None, path, f"expected a finite 4x4 transform, got shape {m.shape}")
     if rotation_defect(m[:3, :3]) > ROTATION_TOLERANCE:
         raise RawDataError(None, path, "rotation part is not a rotation")
+
+
+def dataset_calibration(root: Path) -> dict:
+    """A converted dataset's calibration, as meta/calibration.json holds it: that file where the dataset
+    has it, else rebuilt from the per-frame `observation.calibration.*` features, which LeRobot's dataset
+    tools carry where they drop the file (float32 numbers then, `"rebuilt_from_features": true`).
+    Raises FileNotFoundError when neither is there."""
+    root = Path(root)
+    saved = root / "meta" / "calibration.json"
+    if saved.is_file():
+        return json.loads(saved.read_text())
+    keys = [calibration_pose_key(arm) for arm in ARMS] + [CALIBRATION_INTRINSICS]
+    files = sorted((root / "data").glob("*/*.parquet"))
+    if not files or not set(keys) <= set(pq.read_schema(files[0]).names):
+        raise FileNotFoundError(f"{root}: no meta/calibration.json and no observation.calibration.* features")
+    first = pq.read_table(files[0], columns=keys).slice(0, 1).to_pylist()[0]
+    cameras = {}
+    for camera in CAMERAS:
+        poses = {}
+        for arm in ARMS:
+            pose = np.asarray(first[calibration_pose_key(arm)], dtype=np.float64)[
+                camera_slice(camera, len(POSE_NAMES))
+            ]
+            matrix = poses_to_matrices(pose[None])[0]
+            matrix[:3, 3] *= MM_PER_M
+            poses[arm] = matrix.tolist()
+        fx, fy, cx, cy, skew, k1, k2, p1, p2 = np.asarray(first[CALIBRATION_INTRINSICS], dtype=np.float64)[
+            camera_slice(camera, len(CAMERA_INTRINSICS_NAMES))
+        ]
+        cameras[camera] = {
+            "pose_in_base_mm": poses,
+            "intrinsic_matrix": [[fx, skew, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]],
+            "radial_distortion": [k1, k2],
+            "tangential_distortion": [p1, p2],
+            "image_size_hw": list(CAPTURE_HEIGHT_WIDTH),
+        }
+    return {"rebuilt_from_features": True, "cameras": cameras}

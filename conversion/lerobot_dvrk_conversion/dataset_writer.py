@@ -1,161 +1,418 @@
-"""Synced episode -> a one-episode LeRobot v3.0 dataset (a shard), with LeRobot's metadata API.
+"""Synced episodes -> a LeRobot v3.0 dataset, written with numpy, pyarrow and PyAV alone.
 
-We write the two payloads ourselves, the episode's parquet rows and its six videos (streamed from the
-source decoder straight into the encoder: no temporary PNGs), and let `LeRobotDatasetMetadata` record
-the episode, its stats and the video info, exactly as `LeRobotDataset.save_episode` would. Shards are
-merged with LeRobot's `aggregate_datasets` (conversion.convert).
+Every camera of every episode is encoded in a worker pool into a file of its own (`encode`), then the
+dataset is assembled in LeRobot's layout (lerobot_compat.formats): the episodes' rows in data parquet
+files (a row group per episode), each camera's episode files joined into its video files, meta/episodes
+with every episode's location and stats, meta/stats.json, meta/tasks.parquet and meta/info.json, files
+rotated at LeRobot's sizes. The result is what LeRobot's own recording and aggregation write
+(tests/conversion/test_dataset_writer.py loads it with the installed LeRobot and compares), minus their
+cost: neither torch nor LeRobot's dataset classes are imported, which is what lets a short conversion
+start encoding in its first second.
+
+Everything happens in a work folder; the caller's `finish` adds its own files (provenance, card), the
+result is validated, and only then renamed to the output path.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import json
+import shutil
+from collections.abc import Callable
+from concurrent.futures import FIRST_EXCEPTION, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
 from pathlib import Path
 
-import av
-import datasets
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 
-from lerobot_dvrk.core.lerobot_compat.datasets import (
-    LeRobotDatasetMetadata,
-    close_metadata_writer,
-    compute_episode_stats,
-    downsample_for_stats,
-    get_hf_features_from_features,
-    image_stats_sample_indices,
-    record_video_info,
-    video_duration_s,
-    write_info,
-)
-from lerobot_dvrk.core.schema import (
-    CAMERAS,
-    FPS,
-    ROBOT_TYPE,
-    TASK,
-    VIDEO_HEIGHT,
-    VIDEO_WIDTH,
-    dataset_features,
-    image_key,
-)
-from lerobot_dvrk.core.trials import authors_split
-from lerobot_dvrk_conversion.episode import SyncedEpisode
-from lerobot_dvrk_conversion.errors import RawDataError
-from lerobot_dvrk_conversion.image_stats import ImageStats
-from lerobot_dvrk_conversion.video_io import VideoWriter, count_frames, iter_video_frames
+from lerobot_dvrk.core.lerobot_compat import formats
+from lerobot_dvrk.core.progress import progress
+from lerobot_dvrk.core.schema import FPS, ROBOT_TYPE, TASK, image_key
+from lerobot_dvrk_conversion.atomic import move_into_place
+from lerobot_dvrk_conversion.encode import CameraJob, encode_camera
+from lerobot_dvrk_conversion.episode_source import EpisodeSource
+from lerobot_dvrk_conversion.errors import InputError
+from lerobot_dvrk_conversion.stats import aggregate, to_json, vector_stats
+from lerobot_dvrk_conversion.video_io import concatenate, probe_video
+
+MB = 1024 * 1024
 
 
-def write_shard(
-    episode: SyncedEpisode,
+@dataclass(frozen=True)
+class DatasetSpec:
+    """What every episode of the dataset shares."""
+
+    repo_id: str
+    features: dict[str, dict]
+    """The dataset's own features (schema.dataset_features or a subset), without LeRobot's defaults."""
+    vcodec: str = "libsvtav1"
+    fps: int = FPS
+    robot_type: str = ROBOT_TYPE
+    task: str = TASK
+    splits: dict[str, str] | None = None
+    """LeRobot's `splits` (name -> "first:end" episode range); None: every episode in "train"."""
+
+    @property
+    def video_keys(self) -> list[str]:
+        return [key for key, ft in self.features.items() if ft["dtype"] == "video"]
+
+
+@dataclass
+class WriteReport:
+    """What `write_dataset` did: episodes encoded now or reused from an earlier run."""
+
+    episodes: int = 0
+    frames: int = 0
+    reused_episodes: list[int] = field(default_factory=list)
+    """Episodes whose every video an earlier run had finished."""
+    failed: dict[int, InputError] = field(default_factory=dict)
+    """Episode index -> the input error that stopped its encoding (nothing was assembled then)."""
+
+
+class EncodingFailed(Exception):
+    """Some episodes' inputs failed while being encoded; the finished ones are kept for a resume."""
+
+    def __init__(self, report: WriteReport, work: Path):
+        self.report = report
+        self.work = work
+        super().__init__(
+            f"{len(report.failed)} episode(s) failed while encoding; finished ones kept in {work}"
+        )
+
+
+def write_dataset(
+    episodes: list[EpisodeSource],
+    spec: DatasetSpec,
     root: Path,
-    repo_id: str,
-    vcodec: str,
-    extra_target_rows: int,
-    encoder_threads: int = 1,
+    work: Path,
+    workers: int,
+    overwrite: bool = False,
+    finish: Callable[[Path], None] | None = None,
+    validate: Callable[[Path], list[str]] | None = None,
+) -> WriteReport:
+    """Encode, assemble, `finish`, `validate` (a list of problems; any fails the write) and move the
+    dataset into place at `root`. Encoded episodes found in `work` from an earlier run with the same
+    fingerprints are reused. Raises EncodingFailed when some episodes' inputs fail while encoding."""
+    jobs = [_camera_jobs(i, episode, spec, work) for i, episode in enumerate(episodes)]
+    report = WriteReport(episodes=len(episodes), frames=sum(e.num_frames for e in episodes))
+    done = [{key: job.is_done() for key, job in cameras.items()} for cameras in jobs]
+    todo = [
+        job
+        for cameras, flags in zip(jobs, done, strict=True)
+        for key, job in cameras.items()
+        if not flags[key]
+    ]
+    report.reused_episodes = [i for i, flags in enumerate(done) if all(flags.values())]
+    report.failed = _run_jobs(todo, workers, {id(j): i for i, c in enumerate(jobs) for j in c.values()})
+    if report.failed:
+        raise EncodingFailed(report, work)
+    built = work / "dataset"
+    shutil.rmtree(built, ignore_errors=True)
+    assemble(episodes, jobs, spec, built)
+    if finish is not None:
+        finish(built)
+    problems = validate(built) if validate is not None else []
+    if problems:
+        raise RuntimeError(f"the dataset built for {root} failed validation:\n  " + "\n  ".join(problems))
+    move_into_place(built, root, overwrite)
+    return report
+
+
+def _camera_jobs(index: int, episode: EpisodeSource, spec: DatasetSpec, work: Path) -> dict[str, CameraJob]:
+    folder = work / "episodes" / f"{index:06d}"
+    cameras = {image_key(c): c for c in episode.cameras}
+    missing = sorted(set(spec.video_keys) - set(cameras))
+    if missing:
+        raise ValueError(f"{episode.name}: no frames for {missing}")
+    return {
+        key: CameraJob(
+            episode.cameras[cameras[key]],
+            folder / f"{cameras[key]}.mp4",
+            spec.vcodec,
+            {**episode.fingerprint, "episode": episode.name, "camera": cameras[key], "vcodec": spec.vcodec},
+        )
+        for key in spec.video_keys
+    }
+
+
+def _run_jobs(jobs: list[CameraJob], workers: int, episode_of: dict[int, int]) -> dict[int, InputError]:
+    """Run the jobs, longest first (so the pool does not end on one long job with the other workers
+    idle); the input errors by episode. Any other error stops the pool and propagates."""
+    jobs = sorted(jobs, key=lambda job: -job.source.num_frames)
+    failed: dict[int, InputError] = {}
+    with progress(desc="encoding videos", total=len(jobs), unit="video") as bar:
+        if workers <= 1 or len(jobs) <= 1:
+            for job in jobs:
+                _record(job, _attempt(job), episode_of, failed)
+                bar.update(1)
+            return failed
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+            futures: dict[Future, CameraJob] = {pool.submit(_attempt, job): job for job in jobs}
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_EXCEPTION)
+                for future in finished:
+                    if future.exception() is not None:
+                        for other in pending:
+                            other.cancel()
+                        raise future.exception()
+                    _record(futures[future], future.result(), episode_of, failed)
+                    bar.update(1)
+    return failed
+
+
+def _attempt(job: CameraJob) -> InputError | None:
+    try:
+        encode_camera(job)
+    except InputError as error:
+        return error
+    return None
+
+
+def _record(job: CameraJob, error: InputError | None, episode_of: dict[int, int], failed: dict) -> None:
+    if error is not None:
+        failed.setdefault(episode_of[id(job)], error)
+
+
+# --- assembly: LeRobot's v3.0 layout from the encoded episodes -------------------------------------
+
+
+def assemble(
+    episodes: list[EpisodeSource], jobs: list[dict[str, CameraJob]], spec: DatasetSpec, root: Path
 ) -> None:
-    """Write `episode` as the only episode of a new dataset at `root` (which must not exist), with the
-    dataset-wide layout of field g (`extra_target_rows`), so that every shard has the same features."""
-    features = dataset_features(extra_target_rows)
-    meta = LeRobotDatasetMetadata.create(
-        repo_id=repo_id, fps=FPS, features=features, robot_type=ROBOT_TYPE, root=root, use_videos=True
+    """Write the dataset at `root` (a new folder) from the episodes and their encoded videos."""
+    root.mkdir(parents=True)
+    features = {**spec.features, **formats.DEFAULT_FEATURES}
+    rows = [
+        {"episode_index": i, "tasks": [spec.task], "length": e.num_frames} for i, e in enumerate(episodes)
+    ]
+    codec = _write_videos(jobs, spec, root, rows)
+    columns = _write_data(episodes, spec, features, root, rows)
+    for i, (row, episode, values) in enumerate(zip(rows, episodes, columns, strict=True)):
+        row.update(episode.columns)
+        stats = {key: vector_stats(values[key]) for key in features if key in values}
+        stats.update({key: job.stats() for key, job in jobs[i].items()})
+        row["stats"] = {key: stats[key] for key in features if key in stats}
+    _write_episodes(rows, root)
+    _write_json(root / formats.STATS_PATH, to_json(aggregate([row.pop("stats") for row in rows])))
+    _write_tasks(root, spec.task)
+    _write_json(root / formats.INFO_PATH, _info(spec, features, rows, codec))
+
+
+def _write_videos(jobs: list[dict[str, CameraJob]], spec: DatasetSpec, root: Path, rows: list[dict]) -> str:
+    """Each camera's episodes joined into its files, a new file once the next episode would take the
+    current one to LeRobot's size limit; every episode's chunk, file and time span in it. Returns the
+    codec name the container gives the streams."""
+    codec = ""
+    for key in progress(spec.video_keys, "joining videos", unit="camera"):
+        groups: list[list[int]] = []
+        size = 0.0
+        for i, cameras in enumerate(jobs):
+            episode_size = cameras[key].video.stat().st_size / MB
+            if not groups or size + episode_size >= formats.VIDEO_FILES_SIZE_IN_MB:
+                groups.append([])
+                size = 0.0
+            groups[-1].append(i)
+            size += episode_size
+        for number, group in enumerate(groups):
+            chunk, file = divmod(number, formats.CHUNKS_SIZE)
+            path = root / formats.VIDEO_PATH.format(video_key=key, chunk_index=chunk, file_index=file)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            concatenate([jobs[i][key].video for i in group], path)
+            codec = probe_video(path).codec
+            offset = 0
+            for i in group:
+                rows[i].update(
+                    {
+                        f"videos/{key}/chunk_index": chunk,
+                        f"videos/{key}/file_index": file,
+                        f"videos/{key}/from_timestamp": offset / spec.fps,
+                        f"videos/{key}/to_timestamp": (offset + rows[i]["length"]) / spec.fps,
+                    }
+                )
+                offset += rows[i]["length"]
+    return codec
+
+
+def _write_data(
+    episodes: list[EpisodeSource], spec: DatasetSpec, features: dict[str, dict], root: Path, rows: list[dict]
+) -> list[dict[str, np.ndarray]]:
+    """Every episode's rows, in episode order, a row group each; a new file once the next episode would
+    take the current one to LeRobot's size limit. Returns each episode's columns."""
+    columns, tables = [], []
+    start = 0
+    for i, episode in enumerate(episodes):
+        columns.append(_episode_columns(episode, spec, i, start))
+        tables.append(_table(columns[-1], features))
+        rows[i].update({"dataset_from_index": start, "dataset_to_index": start + episode.num_frames})
+        start += episode.num_frames
+    groups: list[list[int]] = []
+    size = 0.0
+    for i, table in enumerate(tables):
+        if not groups or size + table.nbytes / MB >= formats.DATA_FILES_SIZE_IN_MB:
+            groups.append([])
+            size = 0.0
+        groups[-1].append(i)
+        size += table.nbytes / MB
+    for number, group in enumerate(groups):
+        chunk, file = divmod(number, formats.CHUNKS_SIZE)
+        path = root / formats.DATA_PATH.format(chunk_index=chunk, file_index=file)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with pq.ParquetWriter(path, tables[group[0]].schema, compression="snappy") as writer:
+            for i in group:
+                writer.write_table(tables[i])
+                rows[i].update({"data/chunk_index": chunk, "data/file_index": file})
+    return columns
+
+
+def _episode_columns(
+    episode: EpisodeSource, spec: DatasetSpec, index: int, start: int
+) -> dict[str, np.ndarray]:
+    """One episode's columns: its vector features in the dataset's order, then LeRobot's own (the
+    timestamps as float64 frame_index / fps, what LeRobot computes their stats from)."""
+    n = episode.num_frames
+    columns: dict[str, np.ndarray] = {}
+    for key, ft in spec.features.items():
+        if ft["dtype"] == "video":
+            continue
+        values = np.asarray(episode.vectors[key], dtype=ft["dtype"]).reshape(n, -1)
+        if values.shape != (n, ft["shape"][0]):
+            raise ValueError(
+                f"{episode.name}: {key} has shape {values.shape}, expected {(n, ft['shape'][0])}"
+            )
+        columns[key] = values
+    frame = np.arange(n)
+    columns["timestamp"] = frame / spec.fps
+    columns["frame_index"] = frame
+    columns["episode_index"] = np.full(n, index)
+    columns["index"] = start + frame
+    columns["task_index"] = np.zeros(n, dtype=np.int64)
+    return columns
+
+
+def _table(columns: dict[str, np.ndarray], features: dict[str, dict]) -> pa.Table:
+    """The columns as LeRobot stores them: a vector as a list column, a one-dimensional feature as plain
+    numbers, each in its feature's dtype."""
+    arrays = {}
+    for key, values in columns.items():
+        values = values.astype(features[key]["dtype"]).reshape(len(values), -1)
+        arrays[key] = _arrow_column(values)
+    return pa.table(arrays)
+
+
+def _arrow_column(values: np.ndarray) -> pa.Array:
+    if values.shape[1] == 1:
+        return pa.array(values[:, 0])
+    flat = pa.array(values.reshape(-1))
+    return pa.ListArray.from_arrays(
+        pa.array(np.arange(0, values.size + 1, values.shape[1], dtype=np.int32)), flat
     )
-    n = episode.num_samples
-    ep_meta: dict = {}
-    ep_stats = {}
-    for camera in CAMERAS:
-        key = image_key(camera)
-        path = root / meta.video_path.format(video_key=key, chunk_index=0, file_index=0)
-        ep_stats[key] = _encode_camera(episode, camera, path, vcodec, encoder_threads)
-        ep_meta.update(
+
+
+def _write_episodes(rows: list[dict], root: Path) -> None:
+    """meta/episodes, LeRobot's columns in its order; the stats flattened to `stats/<feature>/<name>`."""
+    ordered = []
+    for row in rows:
+        videos = {k: v for k, v in row.items() if k.startswith("videos/")}
+        head = ("episode_index", "tasks", "length")
+        tail = ("dataset_from_index", "dataset_to_index", "stats")
+        own = {
+            k: v for k, v in row.items() if k not in (*head, *tail) and not k.startswith(("videos/", "data/"))
+        }
+        stats = {
+            f"stats/{key}/{name}": value for key, ft in row["stats"].items() for name, value in ft.items()
+        }
+        ordered.append(
             {
-                f"videos/{key}/chunk_index": 0,
-                f"videos/{key}/file_index": 0,
-                f"videos/{key}/from_timestamp": 0.0,
-                f"videos/{key}/to_timestamp": video_duration_s(path),
+                **{k: row[k] for k in head},
+                **videos,
+                "data/chunk_index": row["data/chunk_index"],
+                "data/file_index": row["data/file_index"],
+                **own,
+                **stats,
+                "dataset_from_index": row["dataset_from_index"],
+                "dataset_to_index": row["dataset_to_index"],
+                "meta/episodes/chunk_index": 0,
+                "meta/episodes/file_index": 0,
             }
         )
-
-    table = _episode_table(episode, meta.features)
-    data_path = root / meta.data_path.format(chunk_index=0, file_index=0)
-    data_path.parent.mkdir(parents=True, exist_ok=True)
-    pq.write_table(table, data_path, compression="snappy", use_dictionary=True)
-    ep_meta.update({"data/chunk_index": 0, "data/file_index": 0})
-
-    vector_features = {k: v for k, v in features.items() if v["dtype"] != "video"}
-    ep_stats.update(compute_episode_stats(dict(episode.vectors), vector_features))
-    meta.save_episode_tasks([TASK])
-    ep_meta.update(
-        {
-            "trial": episode.trial,
-            "split": authors_split(episode.trial),
-            "source_frame_count": episode.source_frame_count,
-            "video_start_offset_s": episode.start_offset_s,
-        }
-    )
-    meta.save_episode(0, n, [TASK], ep_stats, ep_meta)
-    close_metadata_writer(meta)
-    record_video_info(meta, vcodec)
-    write_info(meta.info, meta.root)
+    columns = {key: [_plain(row[key]) for row in ordered] for key in ordered[0]}
+    path = root / formats.EPISODES_PATH.format(chunk_index=0, file_index=0)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.table(columns), path, compression="snappy")
 
 
-def _episode_table(episode: SyncedEpisode, features: dict):
-    n = episode.num_samples
-    columns: dict[str, np.ndarray] = dict(episode.vectors)
-    columns.update(
-        {
-            "timestamp": (np.arange(n) / FPS).astype(np.float32),
-            "frame_index": np.arange(n),
-            "episode_index": np.zeros(n, dtype=np.int64),
-            "index": np.arange(n),
-            "task_index": np.zeros(n, dtype=np.int64),
-        }
-    )
-    hf_features = get_hf_features_from_features(features)
-    ds = datasets.Dataset.from_dict({k: columns[k] for k in hf_features}, features=hf_features, split="train")
-    return ds.with_format("arrow")[:]
+def _plain(value):
+    """Arrays as (nested) lists, the form pyarrow infers LeRobot's column types from."""
+    return value.tolist() if isinstance(value, np.ndarray) else value
 
 
-def synced_frames(episode: SyncedEpisode, camera: str) -> Iterator[av.VideoFrame]:
-    """The source frame of every sample, in sample order, as the sync rule picks them: a frame shown
-    for two samples comes twice (the same object), one between samples not at all. Checks each frame's
-    size and that the whole file decodes."""
-    source = episode.source_videos[camera]
-    repeats = np.bincount(episode.frame_indices, minlength=episode.source_frame_count)
-    decoded = 0
-    for frame in iter_video_frames(source, episode.trial):
-        if (frame.height, frame.width) != (VIDEO_HEIGHT, VIDEO_WIDTH):
-            raise RawDataError(
-                episode.trial,
-                source,
-                f"frame size {frame.width}x{frame.height}, expected {VIDEO_WIDTH}x{VIDEO_HEIGHT}",
-            )
-        if decoded < len(repeats):
-            for _ in range(repeats[decoded]):
-                yield frame
-        decoded += 1
-    if decoded != episode.source_frame_count:
-        raise RawDataError(
-            episode.trial,
-            source,
-            f"decoded {decoded} frames but the file holds {episode.source_frame_count} (truncated?)",
-        )
+def _write_tasks(root: Path, task: str) -> None:
+    """meta/tasks.parquet: the task strings as the index (named "task") of a task_index column, with
+    the pandas metadata that makes `pandas.read_parquet` give them back so."""
+    table = pa.table({"task_index": pa.array([0], pa.int64()), "task": pa.array([task], pa.large_string())})
+    pandas_meta = {
+        "index_columns": ["task"],
+        "column_indexes": [
+            {
+                "name": None,
+                "field_name": None,
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": {"encoding": "UTF-8"},
+            }
+        ],
+        "columns": [
+            {
+                "name": "task_index",
+                "field_name": "task_index",
+                "pandas_type": "int64",
+                "numpy_type": "int64",
+                "metadata": None,
+            },
+            {
+                "name": "task",
+                "field_name": "task",
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": None,
+            },
+        ],
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": "2.2.3",
+    }
+    table = table.replace_schema_metadata({"pandas": json.dumps(pandas_meta)})
+    pq.write_table(table, root / formats.TASKS_PATH, compression="snappy")
 
 
-def _encode_camera(episode: SyncedEpisode, camera: str, out: Path, vcodec: str, threads: int) -> dict:
-    """Stream the synced source frames into the encoder, without converting them to RGB and back.
+def _info(spec: DatasetSpec, features: dict[str, dict], rows: list[dict], codec: str) -> dict:
+    """meta/info.json."""
+    described = {}
+    for key, ft in features.items():
+        entry = {"dtype": ft["dtype"], "shape": list(ft["shape"]), "names": ft["names"]}
+        if ft["dtype"] == "video":
+            height, width, _ = ft["shape"]
+            entry["info"] = formats.video_feature_info(codec, spec.vcodec, height, width, spec.fps)
+        described[key] = entry
+    episodes = len(rows)
+    return {
+        "codebase_version": formats.CODEBASE_VERSION,
+        "fps": spec.fps,
+        "total_episodes": episodes,
+        "total_frames": sum(row["length"] for row in rows),
+        "total_tasks": 1,
+        "chunks_size": formats.CHUNKS_SIZE,
+        "data_files_size_in_mb": formats.DATA_FILES_SIZE_IN_MB,
+        "video_files_size_in_mb": formats.VIDEO_FILES_SIZE_IN_MB,
+        "data_path": formats.DATA_PATH,
+        "video_path": formats.VIDEO_PATH if spec.video_keys else None,
+        "robot_type": spec.robot_type,
+        "splits": spec.splits or {"train": f"0:{episodes}"},
+        "features": described,
+    }
 
-    Returns the image stats LeRobot would compute (same sampled frames, same downsampling, in [0, 1]).
-    """
-    stats_at = set(image_stats_sample_indices(episode.num_samples))
-    stats = ImageStats()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with VideoWriter(out, VIDEO_WIDTH, VIDEO_HEIGHT, FPS, vcodec, threads) as writer:
-        for frame in synced_frames(episode, camera):
-            if writer.frames_written in stats_at:
-                stats.add(downsample_for_stats(frame.to_ndarray(format="rgb24").transpose(2, 0, 1)))
-            writer.write_frame(frame)
-    written = count_frames(out, episode.trial)
-    if written != episode.num_samples:
-        raise RuntimeError(
-            f"trial {episode.trial}: {out}: encoder wrote {written} frames, expected {episode.num_samples}"
-        )
-    return {k: v if k == "count" else np.squeeze(v / 255.0, axis=0) for k, v in stats.result().items()}
+
+def _write_json(path: Path, value: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(value, indent=4))

@@ -1,4 +1,4 @@
-"""Raw trial -> synced episode: every raw check of a trial, then its dataset vectors and source frames.
+"""Raw trial -> synced episode: every raw check of a trial, then its dataset vectors and frame sources.
 
 A conversion first inspects every selected trial (`inspect_trial`: files, robot log, video headers and
 frame counts, start offset), so that bad input is reported, all of it, before any frame is encoded;
@@ -8,9 +8,11 @@ trials decide (how many rows field g has at most).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+import av
 import numpy as np
 
 from lerobot_dvrk.core.geometry import align_signs, matrices_to_poses
@@ -23,19 +25,23 @@ from lerobot_dvrk.core.schema import (
     CAMERAS,
     SETPOINT,
     SETPOINT_VALID,
+    SOURCE_TRIAL,
     STATE,
     TARGET_PIXELS_EXTRA,
     VIDEO_HEIGHT,
     VIDEO_WIDTH,
     calibration_pose_key,
+    extra_target_rows_for,
     vector_features,
 )
+from lerobot_dvrk.core.trials import authors_split
 from lerobot_dvrk_conversion.calibration import CameraCalibration
+from lerobot_dvrk_conversion.episode_source import EpisodeSource, FrameSource
 from lerobot_dvrk_conversion.errors import RawDataError
 from lerobot_dvrk_conversion.raw_layout import TrialFiles
 from lerobot_dvrk_conversion.robot_log import RobotLog, read_robot_log
 from lerobot_dvrk_conversion.sync import MAX_SAMPLE_RATE_HZ, implied_sample_rate, sample_frame_indices
-from lerobot_dvrk_conversion.video_io import probe_video
+from lerobot_dvrk_conversion.video_io import iter_video_frames, probe_video
 
 
 @dataclass(frozen=True)
@@ -51,19 +57,40 @@ class RawTrial:
 
 
 @dataclass(frozen=True)
-class SyncedEpisode:
-    """Everything one dataset episode needs, before any video is encoded."""
+class TrialVideo(FrameSource):
+    """One camera of a trial: its source mp4 decoded, each sample's frame picked by the sync rule (a
+    frame shown for two samples comes twice, the same object; one between samples not at all)."""
 
     trial: int
-    vectors: dict[str, np.ndarray]  # feature key -> (N, dim) float32, in schema.vector_features order
+    path: Path
     frame_indices: np.ndarray
-    source_videos: dict[str, Path]
     source_frame_count: int
-    start_offset_s: float
 
     @property
-    def num_samples(self) -> int:
+    def num_frames(self) -> int:
         return len(self.frame_indices)
+
+    def frames(self) -> Iterator[av.VideoFrame]:
+        """Checks each frame's size and that the whole file decodes."""
+        repeats = np.bincount(self.frame_indices, minlength=self.source_frame_count)
+        decoded = 0
+        for frame in iter_video_frames(self.path, self.trial):
+            if (frame.height, frame.width) != (VIDEO_HEIGHT, VIDEO_WIDTH):
+                raise RawDataError(
+                    self.trial,
+                    self.path,
+                    f"frame size {frame.width}x{frame.height}, expected {VIDEO_WIDTH}x{VIDEO_HEIGHT}",
+                )
+            if decoded < len(repeats):
+                for _ in range(repeats[decoded]):
+                    yield frame
+            decoded += 1
+        if decoded != self.source_frame_count:
+            raise RawDataError(
+                self.trial,
+                self.path,
+                f"decoded {decoded} frames but the file holds {self.source_frame_count} (truncated?)",
+            )
 
 
 def inspect_trial(files: TrialFiles, start_offset_s: float | None, expected_samples: int | None) -> RawTrial:
@@ -117,16 +144,26 @@ def _common_frame_count(files: TrialFiles) -> int:
 
 
 def synced_episode(
-    raw: RawTrial, calibration: dict[str, CameraCalibration], extra_target_rows: int
-) -> SyncedEpisode:
+    raw: RawTrial,
+    calibration: dict[str, CameraCalibration],
+    extra_target_rows: int,
+    fingerprint: dict | None = None,
+) -> EpisodeSource:
     """The dataset episode of an inspected trial, field g padded to `extra_target_rows` further rows."""
-    return SyncedEpisode(
-        trial=raw.trial,
+    return EpisodeSource(
+        name=f"trial {raw.trial}",
         vectors=episode_vectors(raw.log, calibration, extra_target_rows),
-        frame_indices=raw.frame_indices,
-        source_videos=raw.source_videos,
-        source_frame_count=raw.source_frame_count,
-        start_offset_s=raw.start_offset_s,
+        cameras={
+            camera: TrialVideo(raw.trial, path, raw.frame_indices, raw.source_frame_count)
+            for camera, path in raw.source_videos.items()
+        },
+        columns={
+            "trial": raw.trial,
+            "split": authors_split(raw.trial),
+            "source_frame_count": raw.source_frame_count,
+            "video_start_offset_s": raw.start_offset_s,
+        },
+        fingerprint=fingerprint or {},
     )
 
 
@@ -136,10 +173,14 @@ def build_episode(
     calibration: dict[str, CameraCalibration],
     expected_samples: int | None = None,
     extra_target_rows: int | None = None,
-) -> SyncedEpisode:
-    """One trial inspected and built on its own (default layout: its own rows of field g)."""
+) -> EpisodeSource:
+    """One trial inspected and built on its own (default layout: the dataset-wide width of field g)."""
     raw = inspect_trial(files, start_offset_s, expected_samples)
-    rows = raw.log.max_extra_target_rows if extra_target_rows is None else extra_target_rows
+    rows = (
+        extra_target_rows_for(raw.log.max_extra_target_rows)
+        if extra_target_rows is None
+        else extra_target_rows
+    )
     return synced_episode(raw, calibration, rows)
 
 
@@ -197,6 +238,9 @@ def episode_vectors(
         vectors[calibration_pose_key(arm)] = np.tile(poses, (n, 1))
     intrinsics = np.concatenate([calibration[camera].intrinsics_vector() for camera in CAMERAS])
     vectors[CALIBRATION_INTRINSICS] = np.tile(intrinsics, (n, 1))
-    expected = [feature.key for feature in vector_features(extra_target_rows)]
-    assert list(vectors) == expected, "episode vectors out of step with schema.vector_features"
-    return {key: value.astype(np.float32) for key, value in vectors.items()}
+    vectors[SOURCE_TRIAL] = np.full((n, 1), log.trial)
+    features = vector_features(extra_target_rows)
+    assert list(vectors) == [f.key for f in features], (
+        "episode vectors out of step with schema.vector_features"
+    )
+    return {f.key: vectors[f.key].astype(f.dtype) for f in features}

@@ -5,7 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 
-class RawDataError(ValueError):
+class InputError(ValueError):
+    """Input that cannot be converted, whatever its kind (a raw trial, a bag): the message names the
+    file and the problem. The dataset writer reports an episode that fails with one."""
+
+
+class RawDataError(InputError):
     """Raw input that cannot be converted. `trial` is None for release-level files (calibration)."""
 
     def __init__(self, trial: int | None, file: str | Path, problem: str):

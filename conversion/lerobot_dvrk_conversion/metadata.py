@@ -42,7 +42,7 @@ def write_release_metadata(
     start_offsets: dict[str, float],
     extra_target_rows: int,
 ) -> None:
-    """meta/calibration.json, meta/conversion.json and the authors' splits in meta/info.json."""
+    """meta/calibration.json and meta/conversion.json."""
     calib = {"conventions": FRAME_CONVENTIONS, "cameras": {c: calibration[c].to_json() for c in CAMERAS}}
     (root / CALIBRATION_JSON).write_text(json.dumps(calib, indent=2))
     conversion = {
@@ -57,7 +57,6 @@ def write_release_metadata(
         "target_pixel_extra_rows": extra_target_rows,
     }
     (root / CONVERSION_JSON).write_text(json.dumps(conversion, indent=2))
-    write_authors_splits(root, report.trials)
 
 
 def authors_splits(trials: list[int]) -> dict[str, str]:
@@ -69,13 +68,6 @@ def authors_splits(trials: list[int]) -> dict[str, str]:
         if episodes:
             splits[name] = f"{episodes[0]}:{episodes[-1] + 1}"
     return splits
-
-
-def write_authors_splits(root: Path, trials: list[int]) -> None:
-    info_path = root / INFO_JSON
-    info = json.loads(info_path.read_text())
-    info["splits"] = authors_splits(trials)
-    info_path.write_text(json.dumps(info, indent=4))
 
 
 def read_conversion(root: Path) -> dict:

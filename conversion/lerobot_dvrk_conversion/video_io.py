@@ -1,7 +1,9 @@
 """Decode source mp4s and encode dataset videos with PyAV, frame-exact, without temporary images.
 
-Encoding uses LeRobot's own codec options (lerobot_compat.datasets.encoder_settings), so the output
-matches what `LeRobotDataset.save_episode` would write, minus its PNG round trip. The converter hands
+Encoding uses LeRobot's own codec options (lerobot_compat.formats.encoder_options), so the output
+matches what `LeRobotDataset.save_episode` would write, minus its PNG round trip. A camera's episodes are
+encoded one file each, then joined into the dataset's video files by `concatenate` (packets copied, not
+re-encoded), as LeRobot's aggregation joins them. The converter hands
 decoded frames to the encoder as they are (`iter_video_frames` -> `VideoWriter.write_frame`): the
 sources are already yuv420p, so this skips a YUV -> RGB -> YUV round trip.
 """
@@ -17,7 +19,7 @@ from pathlib import Path
 import av
 import numpy as np
 
-from lerobot_dvrk.core.lerobot_compat.datasets import encoder_settings
+from lerobot_dvrk.core.lerobot_compat.formats import encoder_options
 from lerobot_dvrk_conversion.errors import RawDataError
 
 
@@ -28,6 +30,8 @@ class VideoProbe:
     frames: int
     width: int
     height: int
+    codec: str
+    """The stream's codec as the container names it (e.g. 'av1', 'h264')."""
 
 
 def probe_video(path: Path, trial: int | None = None) -> VideoProbe:
@@ -36,10 +40,11 @@ def probe_video(path: Path, trial: int | None = None) -> VideoProbe:
         with av.open(str(path)) as container:
             stream = container.streams.video[0]
             width, height = stream.codec_context.width, stream.codec_context.height
+            codec = stream.codec.canonical_name
             frames = sum(1 for packet in container.demux(stream) if packet.size > 0)
     except (av.error.FFmpegError, IndexError) as err:
         raise RawDataError(trial, path, f"not a readable video ({err})") from err
-    return VideoProbe(frames, width, height)
+    return VideoProbe(frames, width, height, codec)
 
 
 def count_frames(path: Path, trial: int | None = None) -> int:
@@ -68,7 +73,7 @@ class VideoWriter:
     """Encodes RGB frames into an mp4 at `fps` with LeRobot's settings for `vcodec`."""
 
     def __init__(self, path: Path, width: int, height: int, fps: int, vcodec: str, threads: int = 1):
-        vcodec, options = encoder_settings(vcodec, threads)
+        options = encoder_options(vcodec, threads)
         av.logging.set_level(av.logging.ERROR)  # x264 prints per-file statistics at INFO
         os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its configuration banner unless told not to
         self.path = path
@@ -111,3 +116,28 @@ class VideoWriter:
             self.close()
         else:
             self._container.close()
+
+
+def concatenate(inputs: list[Path], output: Path) -> None:
+    """Join videos of the same stream settings into `output`, each after the last, by copying packets
+    (LeRobot's `concatenate_video_files` does the same); the index is written at the front of the file
+    (faststart), as LeRobot's own files have it, so a player can start before the end has arrived."""
+    av.logging.set_level(av.logging.ERROR)  # the faststart pass announces itself at INFO
+    with av.open(str(output), "w", options={"movflags": "faststart"}) as out:
+        stream = None
+        offset = 0
+        for path in inputs:
+            with av.open(str(path)) as source:
+                source_stream = source.streams.video[0]
+                if stream is None:
+                    stream = out.add_stream_from_template(source_stream)
+                end = offset
+                for packet in source.demux(source_stream):
+                    if packet.dts is None:  # the demuxer's end-of-stream packet
+                        continue
+                    end = max(end, offset + packet.pts + packet.duration)
+                    packet.pts += offset
+                    packet.dts += offset
+                    packet.stream = stream
+                    out.mux(packet)
+                offset = end

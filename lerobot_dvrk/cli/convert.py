@@ -63,11 +63,11 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(
             f"--root {root} already exists: pass --overwrite to replace it, or choose another --root"
         )
-    from lerobot_dvrk.core.lerobot_compat.datasets import encoder_settings
+    from lerobot_dvrk.core.lerobot_compat.formats import encoder_options
     from lerobot_dvrk_conversion.convert import convert_release
 
     try:
-        encoder_settings(args.vcodec)
+        encoder_options(args.vcodec)
     except ValueError as err:
         raise UsageError(f"unknown --vcodec {args.vcodec!r}: use {CODECS}") from err
 
@@ -102,9 +102,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _default_root(repo_id: str) -> Path:
-    from lerobot_dvrk.core.lerobot_compat.datasets import HF_LEROBOT_HOME
+    from lerobot_dvrk.core.lerobot_compat.formats import lerobot_home
 
-    return HF_LEROBOT_HOME / repo_id
+    return lerobot_home() / repo_id
 
 
 def _check_trials(raw_dir: Path, trials: list[int] | None) -> None:

@@ -38,6 +38,15 @@ def matrices_to_poses(transforms: np.ndarray) -> np.ndarray:
     return np.concatenate([transforms[:, :3, 3], quats], axis=1)
 
 
+def poses_to_matrices(poses: np.ndarray) -> np.ndarray:
+    """(T, 7) [x, y, z, qx, qy, qz, qw] -> (T, 4, 4) homogeneous transforms (the quaternion normalised)."""
+    poses = np.asarray(poses, dtype=np.float64)
+    out = np.tile(np.eye(4), (len(poses), 1, 1))
+    out[:, :3, :3] = Rotation.from_quat(poses[:, 3:]).as_matrix()
+    out[:, :3, 3] = poses[:, :3]
+    return out
+
+
 def make_continuous(quats: np.ndarray) -> np.ndarray:
     """Flip signs so q[0] has qw >= 0 and consecutive quaternions have a non-negative dot product."""
     quats = np.array(quats, dtype=np.float64, copy=True)

@@ -49,6 +49,17 @@ TARGET_CAMERA_ROWS = 6
 """Field g has a row per camera, then a number of further rows that varies between and within trials
 (the release documents neither how many nor what they hold)."""
 
+TARGET_EXTRA_ROWS = 3
+"""The width `observation.target.pixels_extra` has in every dataset whose trials have at most this many
+further rows of field g: the full release has 6 to 9 rows, so any subset of it converts to the same
+features and conversions merge (LeRobot merges only datasets with equal features). A trial with more
+rows widens the feature for its whole conversion, which then merges only with conversions as wide."""
+
+
+def extra_target_rows_for(most_rows_seen: int) -> int:
+    """The dataset-wide width of field g's further rows: TARGET_EXTRA_ROWS, or more if a trial has more."""
+    return max(TARGET_EXTRA_ROWS, most_rows_seen)
+
 
 def target_pixel_extra_names(extra_rows: int) -> list[str]:
     """Field g's rows after the six camera rows, zero-padded to `extra_rows`, then their count."""
@@ -56,13 +67,18 @@ def target_pixel_extra_names(extra_rows: int) -> list[str]:
     return [f"row{r}_{ax}" for r in rows for ax in ("u", "v")] + ["num_extra_rows"]
 
 
+CAPTURE_HEIGHT_WIDTH = (480, 640)
+"""The capture the calibration's intrinsics and field g's pixels belong to (the videos are 310x244)."""
+
 CAMERA_INTRINSICS_NAMES = ["fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2"]
 """Per camera, in pixels of the 640x480 capture (not of the 310x244 videos)."""
 
-SCHEMA_VERSION = 2
-"""Version of the feature set below, recorded in a converted dataset's meta/conversion.json.
-1: the first release (commands for t+1 under observation.*); 2: setpoints in force at t under
-observation.*, commands for t+1 under command.*, field g of any height."""
+SCHEMA_VERSION = 3
+"""Version of the feature set below, recorded in a converted dataset's meta/conversion.json and
+recognisable from the features alone (`schema_version_of`), since LeRobot's dataset tools drop files
+they do not know. 1: the first release (commands for t+1 under observation.*); 2: setpoints in force at
+t under observation.*, commands for t+1 under command.*, field g of any height; 3: `source.trial` on
+every frame, field g's further rows at least TARGET_EXTRA_ROWS wide."""
 
 STATE = "observation.state"
 ACTION = "action"
@@ -71,6 +87,24 @@ ARM1_POSE = "observation.arm1.pose"
 ARM1_SETPOINT = "observation.arm1.setpoint"
 SETPOINT_VALID = "observation.setpoint_valid"
 TARGET_PIXELS_EXTRA = "observation.target.pixels_extra"
+SOURCE_TRIAL = "source.trial"
+"""Per frame, the d-lfd trial the frame comes from; NOT_A_TRIAL for episodes recorded elsewhere (a live
+dVRK, a lab's bags). A feature, not an episode column, because LeRobot's dataset tools (delete, split,
+merge, remove a feature, recompute stats) carry every feature and rebuild meta/episodes without the
+columns they do not know: this is how an edited dataset still knows its trials and the authors' split."""
+NOT_A_TRIAL = 0
+
+RELEASE_ONLY: tuple[str, ...] = (
+    "observation.target.pixels",
+    TARGET_PIXELS_EXTRA,
+    "observation.target.position",
+    "observation.calibration.pose_arm1",
+    "observation.calibration.pose_arm2",
+    "observation.calibration.intrinsics",
+)
+"""Features only the d-lfd release has (its red-cross detections and its cameras' calibration). An
+episode recorded elsewhere (source.trial == NOT_A_TRIAL) holds zeros there, so that its dataset has
+exactly the release's features and merges with a conversion."""
 
 CALIBRATION_INTRINSICS = "observation.calibration.intrinsics"
 
@@ -98,11 +132,12 @@ class VectorFeature:
     """Raw field(s) of Data.mat (the paper's letters a..h) and the sample they are taken at."""
     unit: str
     meaning: str
+    dtype: str = "float32"
 
 
-def vector_features(extra_target_rows: int) -> list[VectorFeature]:
-    """Every vector feature in parquet column order. `extra_target_rows`: the most rows field g has
-    beyond the six camera rows in any sample of the converted trials."""
+def vector_features(extra_target_rows: int = TARGET_EXTRA_ROWS) -> list[VectorFeature]:
+    """Every vector feature in parquet column order. `extra_target_rows`: the width of field g's further
+    rows (`extra_target_rows_for` the most any sample of the converted trials has)."""
     features = [
         VectorFeature(
             STATE, POSE_NAMES, "d at t", "m, quaternion", "arm 2 (tissue grasper, controlled) pose"
@@ -204,6 +239,16 @@ def vector_features(extra_target_rows: int) -> list[VectorFeature]:
             "every camera's intrinsics and distortion (constant)",
         )
     )
+    features.append(
+        VectorFeature(
+            SOURCE_TRIAL,
+            ["trial"],
+            "the trial folder",
+            "trial number",
+            f"the d-lfd trial of this frame ({NOT_A_TRIAL}: recorded elsewhere); its split follows from it",
+            dtype="int64",
+        )
+    )
     return features
 
 
@@ -223,7 +268,7 @@ COMMAND_PREFIX = "command."
 reads `observation.*` and `action` only), kept so that nothing of Data.mat is lost."""
 
 
-def dataset_features(extra_target_rows: int) -> dict[str, dict]:
+def dataset_features(extra_target_rows: int = TARGET_EXTRA_ROWS) -> dict[str, dict]:
     """LeRobot feature dict (without LeRobot's default index/timestamp features)."""
     features: dict[str, dict] = {
         key: {
@@ -235,8 +280,19 @@ def dataset_features(extra_target_rows: int) -> dict[str, dict]:
     }
     for feature in vector_features(extra_target_rows):
         features[feature.key] = {
-            "dtype": "float32",
+            "dtype": feature.dtype,
             "shape": (len(feature.names),),
             "names": list(feature.names),
         }
     return features
+
+
+def schema_version_of(features: dict) -> int | None:
+    """The schema a dataset's features follow, from the features alone (None: not this converter's)."""
+    if SOURCE_TRIAL in features:
+        return 3
+    if SETPOINT in features:
+        return 2
+    if "observation.arm2.pose_matrix" in features:
+        return 1
+    return None

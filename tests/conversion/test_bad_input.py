@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+
+from lerobot_dvrk.core.schema import CAMERAS
 import scipy.io
 
 from lerobot_dvrk_conversion.convert import convert_release
@@ -214,7 +216,9 @@ def test_a_trial_that_fails_while_encoding_keeps_the_finished_ones_for_resume(ra
     assert list(info.value.errors) == [2] and "2/p2_left.mp4" in str(info.value)
     work = tmp_path / ".ds.work"
     assert not out.exists() and str(work) in str(info.value)
-    assert sorted(p.name for p in (work / "shards").iterdir()) == ["trial-001"]  # no half-written shard
+    finished = sorted(str(p.relative_to(work / "episodes")) for p in (work / "episodes").rglob("*.mp4"))
+    # Every video but the bad one is finished; nothing half-written is left (episode 1 is trial 2).
+    assert finished == sorted(f"{e:06d}/{c}.mp4" for e in (0, 1) for c in CAMERAS if (e, c) != (1, "p2_left"))
     (raw / "2/p2_left.mp4").write_bytes(original)
     report = convert_release(raw, "local/ok", out, vcodec="h264", workers=1, resume=True)
     assert report.reused == [1] and report.trials == [1, 2] and not work.exists()

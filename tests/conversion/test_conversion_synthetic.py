@@ -64,8 +64,9 @@ def test_first_frame_is_the_one_where_logging_starts(synthetic_dataset, syntheti
 
 
 def test_validation_passes_and_counts_every_video_frame(synthetic_dataset):
-    assert validate_dataset(synthetic_dataset, REPO) == []
-    assert validate_dataset(synthetic_dataset, REPO, decode_all=False) == []
+    for decode_all in (True, False):
+        validation = validate_dataset(synthetic_dataset, REPO, decode_all=decode_all)
+        assert (validation.problems, validation.notes) == ([], [])
 
 
 def _drop_last_packets(path, n: int) -> None:
@@ -89,7 +90,7 @@ def test_validation_catches_missing_and_truncated_video_frames(synthetic_dataset
     _drop_last_packets(videos[0], 3)
     truncated = videos[-1].read_bytes()
     videos[-1].write_bytes(truncated[: len(truncated) // 2])
-    problems = "\n".join(validate_dataset(root, REPO, decode_all=decode_all))
+    problems = "\n".join(validate_dataset(root, REPO, decode_all=decode_all).problems)
     assert "(trial 4) decodes to" in problems and "expected" in problems
     assert str(videos[-1].relative_to(root)) in problems
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from lerobot_dvrk_conversion.episode import TrialVideo
 from lerobot_dvrk_conversion.validate import validate_dataset
 
 
@@ -59,18 +60,18 @@ def test_sigkill_during_encoding_then_resume(synthetic_raw, synthetic_dataset, t
         stderr=subprocess.DEVNULL,
     )
     deadline = time.monotonic() + 120
-    while not list((work / "shards").glob("*.partial/videos")) and time.monotonic() < deadline:
+    while not list((work / "episodes").glob("*/*.mp4")) and time.monotonic() < deadline:
         assert proc.poll() is None, "conversion ended before it started encoding"
         time.sleep(0.05)
     time.sleep(random.uniform(0.0, 1.5))  # a random moment during encoding
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert not root.exists() or validate_dataset(root) == []  # untouched or complete, never half-written
+    assert not root.exists() or validate_dataset(root).problems == []  # untouched or complete
 
     subprocess.run(
         _convert_cmd(synthetic_raw, root, "--resume"), check=True, capture_output=True, timeout=600
     )
-    assert validate_dataset(root) == []
+    assert validate_dataset(root).problems == []
     assert not work.exists()
     # The resumed run equals an uninterrupted one: same tabular data, same frames per video.
     assert _table_hash(root) == _table_hash(synthetic_dataset)
@@ -83,23 +84,25 @@ def test_sigkill_during_encoding_then_resume(synthetic_raw, synthetic_dataset, t
     assert lengths == reference
 
 
-def test_resume_reuses_finished_shards_only_when_inputs_match(synthetic_raw, tmp_path):
-    from lerobot_dvrk_conversion import convert as convert_module
-    from lerobot_dvrk_conversion.convert import _fingerprint, _shard_is_current, _TrialJob
-    from lerobot_dvrk_conversion.raw_layout import TrialFiles
+def test_resume_reuses_a_finished_video_only_when_its_inputs_match(synthetic_raw, tmp_path):
+    from lerobot_dvrk_conversion.convert import _fingerprint
+    from lerobot_dvrk_conversion.encode import CameraJob, encode_camera
+    from lerobot_dvrk_conversion.episode import inspect_trial
+    from lerobot_dvrk_conversion.raw_layout import TrialFiles, read_start_offsets
 
     files = TrialFiles(1, Path(shutil.copytree(synthetic_raw / "1", tmp_path / "raw" / "1")))
-    shard = tmp_path / "trial-001"
-    shard.mkdir()
+    raw = inspect_trial(files, read_start_offsets(synthetic_raw)[1], None)
+    source = TrialVideo(1, files.video("p1_left"), raw.frame_indices, raw.source_frame_count)
 
-    def job(vcodec: str, extra_rows: int) -> _TrialJob:
-        fingerprint = _fingerprint(files, vcodec, 1.0, extra_rows)
-        return _TrialJob(None, shard, "r", vcodec, extra_rows, {}, fingerprint)
+    def job(vcodec: str, extra_rows: int) -> CameraJob:
+        fingerprint = {**_fingerprint(files, raw, extra_rows), "vcodec": vcodec}
+        return CameraJob(source, tmp_path / "work" / "p1_left.mp4", vcodec, fingerprint)
 
-    assert not _shard_is_current(job("h264", 2))
-    (shard / convert_module.SHARD_MANIFEST).write_text(json.dumps(job("h264", 2).fingerprint))
-    assert _shard_is_current(job("h264", 2))
-    assert not _shard_is_current(job("libsvtav1", 2))  # another codec
-    assert not _shard_is_current(job("h264", 3))  # another layout of field g (another trial selection)
-    (files.video("p1_left")).touch()  # the source changed since
-    assert not _shard_is_current(job("h264", 2))
+    assert not job("h264", 3).is_done()
+    encode_camera(job("h264", 3))
+    assert job("h264", 3).is_done()
+    assert job("h264", 3).stats()["count"].tolist() == [len(raw.frame_indices)]
+    assert not job("libsvtav1", 3).is_done()  # another codec
+    assert not job("h264", 4).is_done()  # another layout of field g (another trial selection)
+    files.video("p1_left").touch()  # the source changed since
+    assert not job("h264", 3).is_done()

@@ -1,4 +1,6 @@
-"""LeRobot's dataset internals that the converter, the validator and the readers use.
+"""LeRobot's dataset classes and functions: reading datasets, aggregating them, LeRobot's own recording
+path (the benchmark's and the tests' reference), and the functions whose results the converter
+reproduces without importing LeRobot (lerobot_compat.formats), for the tests that compare.
 
 LeRobot 0.6 moved `LeRobotDatasetMetadata` and `CODEBASE_VERSION` to `lerobot.datasets.dataset_metadata`,
 the feature helpers to `lerobot.datasets.feature_utils` / `lerobot.utils.feature_utils`, the JSON helpers
@@ -8,22 +10,19 @@ to a `DatasetReader` it owns; 0.4.4 keeps them in `lerobot_dataset` and `utils`.
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 
-import numpy as np
 import torch
-from lerobot.datasets import aggregate as aggregate_module  # conversion.video_concat swaps two of its names
 from lerobot.datasets.aggregate import aggregate_datasets
 from lerobot.datasets.compute_stats import (
+    aggregate_stats,
     auto_downsample_height_width,
-    compute_episode_stats,
     get_feature_stats,
     sample_indices,
 )
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.datasets.utils import INFO_PATH, create_lerobot_dataset_card
-from lerobot.datasets.video_utils import get_video_duration_in_s
+from lerobot.datasets.video_utils import get_video_info
 from lerobot.utils.constants import HF_LEROBOT_HOME
 
 try:  # LeRobot >= 0.6
@@ -47,35 +46,37 @@ __all__ = [
     "LeRobotDataset",
     "LeRobotDatasetMetadata",
     "aggregate_datasets",
-    "aggregate_module",
-    "close_metadata_writer",
-    "compute_episode_stats",
+    "aggregate_stats",
+    "auto_downsample_height_width",
     "create_lerobot_dataset_card",
     "create_recording_dataset",
     "dataset_to_policy_features",
     "decode_episode_frames",
     "delta_indices",
-    "downsample_for_stats",
-    "encoder_settings",
     "finish_recording",
     "forget_video_decoders",
     "get_feature_stats",
     "get_hf_features_from_features",
-    "image_stats_sample_indices",
-    "image_stats_square_in_uint8",
+    "lerobot_encoder_options",
+    "lerobot_video_info",
     "load_info",
-    "record_video_info",
     "returns_uint8",
-    "video_duration_s",
+    "sample_indices",
     "write_info",
 ]
 
 
-def encoder_settings(vcodec: str, threads: int = 1) -> tuple[str, dict[str, str]]:
-    """The codec LeRobot resolves `vcodec` to and the encoder options its own video encoding uses,
-    with `threads` encoder threads. Raises ValueError for a codec LeRobot does not accept."""
+def _encoder_config(vcodec: str):
+    from lerobot.configs.video import RGBEncoderConfig
+
+    return RGBEncoderConfig(vcodec=vcodec)
+
+
+def lerobot_encoder_options(vcodec: str, threads: int = 1) -> dict[str, str]:
+    """The encoder options LeRobot itself resolves for `vcodec` with `threads` threads (ValueError for a
+    codec it does not accept)."""
     try:
-        from lerobot.configs.video import RGBEncoderConfig
+        config = _encoder_config(vcodec)
     except ImportError:  # 0.4.4
         from lerobot.datasets.video_utils import _get_codec_options, resolve_vcodec
 
@@ -84,9 +85,17 @@ def encoder_settings(vcodec: str, threads: int = 1) -> tuple[str, dict[str, str]
         options["svtav1-params" if codec == "libsvtav1" else "threads"] = (
             f"lp={threads}" if codec == "libsvtav1" else str(threads)
         )
-        return codec, options
-    config = RGBEncoderConfig(vcodec=vcodec)
-    return config.vcodec, config.get_codec_options(threads, as_strings=True)
+        return options
+    return config.get_codec_options(threads, as_strings=True)
+
+
+def lerobot_video_info(path: Path | str, vcodec: str) -> dict:
+    """The `info` LeRobot records for a video feature whose episodes it encoded with `vcodec` into `path`."""
+    try:
+        config = _encoder_config(vcodec)
+    except ImportError:  # 0.4.4
+        return get_video_info(path)
+    return get_video_info(path, video_encoder=config)
 
 
 def create_recording_dataset(
@@ -101,11 +110,9 @@ def create_recording_dataset(
     """An empty dataset to record into with `add_frame` / `save_episode` (lerobot-record's path), its
     videos encoded with `vcodec` (0.6 takes the codec in an encoder config)."""
     try:
-        from lerobot.configs.video import RGBEncoderConfig
+        codec = {"rgb_encoder": _encoder_config(vcodec)}
     except ImportError:  # 0.4.4
         codec = {"vcodec": vcodec}
-    else:
-        codec = {"rgb_encoder": RGBEncoderConfig(vcodec=vcodec)}
     return LeRobotDataset.create(
         repo_id,
         fps=fps,
@@ -125,44 +132,6 @@ def finish_recording(dataset: LeRobotDataset) -> None:
     stop_image_writer = getattr(dataset, "stop_image_writer", None)
     if stop_image_writer is not None:
         stop_image_writer()
-
-
-def record_video_info(meta: LeRobotDatasetMetadata, vcodec: str) -> None:
-    """Fill the video features' `info` in meta/info.json from the first episode's files, as
-    `LeRobotDataset.save_episode` does (0.6 also records the encoder settings there)."""
-    try:
-        from lerobot.configs.video import RGBEncoderConfig
-    except ImportError:  # 0.4.4
-        meta.update_video_info()
-        return
-    meta.update_video_info(video_encoder=RGBEncoderConfig(vcodec=vcodec))
-
-
-@functools.cache
-def image_stats_square_in_uint8() -> bool:
-    """Whether LeRobot's image stats square uint8 pixels in uint8 (wrapping modulo 256, as 0.4.4 does)
-    rather than in float32 (later releases): asked of LeRobot itself, on two pixels 0 and 16."""
-    pixels = np.array([0, 16], dtype=np.uint8).reshape(2, 1, 1, 1)
-    return float(get_feature_stats(pixels, axis=(0, 2, 3), keepdims=True)["std"].squeeze()) == 0.0
-
-
-def image_stats_sample_indices(num_frames: int) -> list[int]:
-    """The frames LeRobot samples for an episode's image stats."""
-    return sample_indices(num_frames)
-
-
-def downsample_for_stats(chw: np.ndarray) -> np.ndarray:
-    """LeRobot's own image downsampling before stats."""
-    return auto_downsample_height_width(chw)
-
-
-def video_duration_s(path: Path | str) -> float:
-    return get_video_duration_in_s(path)
-
-
-def close_metadata_writer(meta: LeRobotDatasetMetadata) -> None:
-    """Flush buffered episode rows to meta/episodes (LeRobot keeps them until the writer closes)."""
-    meta._close_writer()
 
 
 def _reader(dataset: LeRobotDataset):

@@ -1,0 +1,82 @@
+"""Decoding and encoding frame-exact, and joining videos, as the converter does it."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import av
+import numpy as np
+import pytest
+
+from lerobot_dvrk.core.schema import FPS
+from lerobot_dvrk_conversion.video_io import (
+    VideoWriter,
+    concatenate,
+    iter_frames,
+    iter_video_frames,
+    probe_video,
+)
+
+
+def _source_video(path, frames: int, gop: int) -> None:
+    """An h264 source whose group of pictures (and time base) differ from what VideoWriter writes."""
+    rng = np.random.default_rng(3)
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream("h264", 25, options={"g": str(gop), "crf": "18"})
+        stream.width, stream.height, stream.pix_fmt = 64, 48, "yuv420p"
+        for i in range(frames):
+            rgb = np.full((48, 64, 3), 40 + 8 * i, dtype=np.uint8)
+            rgb[10:20, 5 + i : 15 + i] = rng.integers(0, 255, 3, dtype=np.uint8)
+            frame = av.VideoFrame.from_ndarray(rgb, format="rgb24")
+            frame.pts = i
+            for packet in stream.encode(frame):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+
+
+def _keyframes_and_times(path) -> tuple[list[int], list[Fraction]]:
+    with av.open(str(path)) as container:
+        keys = [p.is_keyframe for p in container.demux(video=0) if p.size]
+    with av.open(str(path)) as container:
+        times = [f.pts * f.time_base for f in container.decode(video=0)]
+    return np.flatnonzero(keys).tolist(), times
+
+
+def test_decoded_frames_reencode_like_fresh_rgb_frames(tmp_path):
+    """Decoded frames carry the source's time base and picture types; neither reaches the output."""
+    source = tmp_path / "source.mp4"
+    _source_video(source, frames=12, gop=12)
+    picks = [0, 1, 2, 3, 3, 4, 5, 6, 7, 8, 9, 10, 11]  # frame 3 shown twice, as the sync rule does
+    decoded, rgb = list(iter_video_frames(source)), list(iter_frames(source))
+    with VideoWriter(tmp_path / "direct.mp4", 64, 48, 25, "h264") as writer:
+        for i in picks:
+            writer.write_frame(decoded[i])
+    with VideoWriter(tmp_path / "via_rgb.mp4", 64, 48, 25, "h264") as writer:
+        for i in picks:
+            writer.write(rgb[i])
+    keys, times = _keyframes_and_times(tmp_path / "direct.mp4")
+    assert times == [Fraction(i, 25) for i in range(len(picks))]
+    assert (keys, times) == _keyframes_and_times(tmp_path / "via_rgb.mp4")
+    assert keys[:2] == [0, 2]  # LeRobot's g=2, not the source's single keyframe
+    for got, i in zip(iter_frames(tmp_path / "direct.mp4"), picks, strict=True):
+        mse = np.mean((got.astype(float) - rgb[i].astype(float)) ** 2)
+        assert 10 * np.log10(255**2 / max(mse, 1e-9)) > 30
+
+
+def test_concatenated_videos_keep_every_packet_and_continue_the_clock(tmp_path):
+    parts = []
+    for i, n in enumerate((5, 7)):
+        path = tmp_path / f"part{i}.mp4"
+        with VideoWriter(path, 32, 24, FPS, "h264") as writer:
+            for k in range(n):
+                writer.write(np.full((24, 32, 3), 20 * k + 100 * i, dtype=np.uint8))
+        parts.append(path)
+    joined = tmp_path / "joined.mp4"
+    concatenate(parts, joined)
+    with av.open(str(joined)) as container:
+        times = [float(f.pts * f.time_base) for f in container.decode(video=0)]
+    assert times == pytest.approx([k / FPS for k in range(12)])
+    assert probe_video(joined).frames == 12
+    frames = list(iter_frames(joined))
+    assert abs(int(frames[5].mean()) - 100) <= 2 and abs(int(frames[4].mean()) - 80) <= 2
