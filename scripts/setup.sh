@@ -1,19 +1,24 @@
 #!/usr/bin/env bash
 # Idempotent set-up on a fresh machine:
 #   - system FFmpeg (for torchcodec; PyAV works without it);
-#   - .venv/: the current LeRobot, 0.6.1 on Python 3.12 where a Python 3.12 exists, else 0.4.4 on 3.11;
-#   - .venv-lerobot-0.4/: LeRobot 0.4.4 on Python 3.11, beside a 0.6.1 .venv/ (`make test` runs the
-#     suite in both; 0.6.1 needs Python >= 3.12, so a 0.4.4 .venv/ has no second venv);
+#   - .venv/: the current LeRobot, 0.7.1 on Python 3.12 (0.4.4 on Python 3.11 where there is no 3.12);
+#   - .venv-lerobot-0.6/: LeRobot 0.6.1 on Python 3.12, and .venv-lerobot-0.4/: LeRobot 0.4.4 on
+#     Python 3.11, beside a 0.7.1 .venv/ (`make test` runs the whole suite in .venv/ and the part a
+#     LeRobot release can change in these);
 #   - .venv-olah/: olah, the local Hub mirror of the Hub round-trip tests.
-# Each project venv gets this package editable with its dev extra and the env plugin (envs/).
+# Each project venv gets this package editable with its dev extra, the env plugin (envs/), and the robot
+# and teleoperator plugins with their ROS 2 wheels (robot/, teleoperator/), its LeRobot pinned exactly.
+# The venvs install side by side (their downloads overlap), each logging to <venv>.setup.log.
 # Interpreters: $DVRK_PYTHON312 / $DVRK_PYTHON311, else python3.12 / python3.11 on PATH, pyenv's
 # versions, /usr/local/bin, /usr/bin. Under CI (CI=true) a missing interpreter is an error.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-LEROBOT_CURRENT=0.6.1 # on Python 3.12
-LEROBOT_PREVIOUS=0.4.4 # on Python 3.11
-SECOND_VENV=.venv-lerobot-0.4
+LEROBOT_CURRENT=0.7.1   # on Python 3.12
+LEROBOT_PREVIOUS=0.6.1  # on Python 3.12
+LEROBOT_PY311=0.4.4     # the newest LeRobot for Python 3.11
+PREVIOUS_VENV=.venv-lerobot-0.6
+PY311_VENV=.venv-lerobot-0.4
 
 fail() {
     echo "setup: error: $*" >&2
@@ -61,9 +66,10 @@ find_python() {
     return 1
 }
 
-# make_venv DIR PYTHON LEROBOT_VERSION: DIR on PYTHON's version with that LeRobot and this package.
+# make_venv DIR PYTHON LEROBOT_VERSION EXTRAS: DIR on PYTHON's version with that LeRobot (and those of
+# its extras) and this package.
 make_venv() {
-    local dir="$1" python="$2" lerobot="$3"
+    local dir="$1" python="$2" lerobot="$3" extras="$4"
     local want have
     want="$("$python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')"
     if [ -x "$dir/bin/python" ]; then
@@ -75,21 +81,23 @@ make_venv() {
     fi
     [ -x "$dir/bin/python" ] || "$python" -m venv "$dir" || fail "could not create $dir with $python"
     # Skip the installs when neither the pyproject files nor this script changed since the last
-    # successful run and the venv still imports this checkout's package.
+    # successful run and the venv still imports this checkout's packages.
     local stamp="$dir/.dvrk-setup" key
-    key="$lerobot $(cat pyproject.toml envs/pyproject.toml scripts/setup.sh | sha1sum | cut -c1-16) $(pwd)"
+    key="$lerobot[$extras] $(cat pyproject.toml envs/pyproject.toml robot/pyproject.toml teleoperator/pyproject.toml \
+        scripts/setup.sh | sha1sum | cut -c1-16) $(pwd)"
     if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$key" ] \
-        && "$dir/bin/python" -c "import lerobot_dvrk, lerobot_env_dvrk, sys; sys.exit(not lerobot_dvrk.__file__.startswith('$(pwd)/'))" 2>/dev/null; then
+        && "$dir/bin/python" -c "import lerobot_dvrk, lerobot_env_dvrk, lerobot_robot_dvrk, sys; sys.exit(not lerobot_dvrk.__file__.startswith('$(pwd)/'))" 2>/dev/null; then
         echo "setup: $dir up to date (LeRobot $lerobot, Python $want)"
         return 0
     fi
     rm -f "$stamp"
-    echo "setup: installing LeRobot $lerobot and this package into $dir (Python $want)"
-    "$dir/bin/python" -m pip install --quiet --upgrade pip || fail "pip upgrade failed in $dir"
-    # torch comes from PyPI: a CUDA build that also runs on the CPU (lerobot 0.4.4 brings torch 2.10,
-    # 0.6.1 torch 2.11).
-    "$dir/bin/python" -m pip install --quiet -e ".[dev]" -e envs "lerobot[training]==$lerobot" \
-        || fail "pip install failed in $dir"
+    echo "setup: installing LeRobot $lerobot and this package into $dir (Python $want; log: $dir.setup.log)"
+    {
+        "$dir/bin/python" -m pip install --quiet --upgrade pip \
+            && "$dir/bin/python" -m pip install --quiet -e ".[dev]" -e envs -e "robot[ros]" -e "teleoperator[ros]" \
+                "lerobot[$extras]==$lerobot"
+    } >"$dir.setup.log" 2>&1 || fail "pip install failed in $dir (the end of $dir.setup.log:
+$(tail -n 20 "$dir.setup.log"))"
     local installed
     installed="$("$dir/bin/python" -c 'import importlib.metadata as m; print(m.version("lerobot"))')"
     [ "$installed" = "$lerobot" ] || fail "$dir has LeRobot $installed, expected $lerobot"
@@ -99,29 +107,38 @@ make_venv() {
 python312="$(find_python 3.12 "${DVRK_PYTHON312:-}")" || [ $? = 1 ] || exit 1
 python311="$(find_python 3.11 "${DVRK_PYTHON311:-}")" || [ $? = 1 ] || exit 1
 if [ -n "${CI:-}" ]; then
-    [ -n "$python312" ] || fail "CI needs Python 3.12 (LeRobot $LEROBOT_CURRENT): none found"
-    [ -n "$python311" ] || fail "CI needs Python 3.11 (LeRobot $LEROBOT_PREVIOUS): none found"
+    [ -n "$python312" ] || fail "CI needs Python 3.12 (LeRobot $LEROBOT_CURRENT and $LEROBOT_PREVIOUS): none found"
+    [ -n "$python311" ] || fail "CI needs Python 3.11 (LeRobot $LEROBOT_PY311): none found"
 fi
 
+# dir|python|lerobot|extras for each venv to make. The viewer (LeRobot's viz extra) is tested in .venv/.
+plans=()
 if [ -n "$python312" ]; then
-    make_venv .venv "$python312" "$LEROBOT_CURRENT"
-    made=".venv/: LeRobot $LEROBOT_CURRENT on Python 3.12 ($python312)"
-    if [ -n "$python311" ]; then
-        make_venv "$SECOND_VENV" "$python311" "$LEROBOT_PREVIOUS"
-        made="$made; $SECOND_VENV/: LeRobot $LEROBOT_PREVIOUS on Python 3.11 ($python311)"
-    else
-        echo "warning: no Python 3.11: $SECOND_VENV/ (LeRobot $LEROBOT_PREVIOUS) not made," \
-            "'make test' runs the LeRobot $LEROBOT_CURRENT suite only"
-        made="$made; no $SECOND_VENV/ (no Python 3.11)"
-    fi
+    plans+=(".venv|$python312|$LEROBOT_CURRENT|training,viz" "$PREVIOUS_VENV|$python312|$LEROBOT_PREVIOUS|training")
+    [ -n "$python311" ] && plans+=("$PY311_VENV|$python311|$LEROBOT_PY311|training") \
+        || echo "warning: no Python 3.11: $PY311_VENV/ (LeRobot $LEROBOT_PY311) not made"
 elif [ -n "$python311" ]; then
-    echo "note: no Python 3.12 found: .venv/ gets LeRobot $LEROBOT_PREVIOUS on Python 3.11" \
+    echo "note: no Python 3.12 found: .venv/ gets LeRobot $LEROBOT_PY311 on Python 3.11" \
         "(LeRobot $LEROBOT_CURRENT needs Python 3.12; set DVRK_PYTHON312 to use one)"
-    make_venv .venv "$python311" "$LEROBOT_PREVIOUS"
-    made=".venv/: LeRobot $LEROBOT_PREVIOUS on Python 3.11 ($python311); no second venv"
+    plans+=(".venv|$python311|$LEROBOT_PY311|training")
 else
     fail "neither Python 3.12 nor Python 3.11 found (set DVRK_PYTHON312 or DVRK_PYTHON311)"
 fi
 
+pids=()
+for plan in "${plans[@]}"; do
+    IFS="|" read -r dir python lerobot extras <<<"$plan"
+    make_venv "$dir" "$python" "$lerobot" "$extras" &
+    pids+=($!)
+done
+status=0
+for pid in "${pids[@]}"; do wait "$pid" || status=1; done
+[ $status = 0 ] || fail "a venv could not be set up (above)"
+
 bash tests/helpers/hub/setup_olah.sh || fail "olah venv set-up failed"
-echo "set-up done: $made"
+made=()
+for plan in "${plans[@]}"; do
+    IFS="|" read -r dir python lerobot extras <<<"$plan"
+    made+=("$dir/: LeRobot $lerobot on Python $("$python" -c 'import platform; print(platform.python_version())')")
+done
+echo "set-up done: $(IFS=";"; echo "${made[*]}" | sed 's/;/; /g')"

@@ -1,22 +1,26 @@
 #!/usr/bin/env bash
-# `make test`: lint once, then the whole test suite in each project venv (.venv/, and
-# .venv-lerobot-0.4/ where the set-up made it), each run naming its LeRobot and Python. Both suites
-# run even when the first fails; any failure fails the command.
-# Each suite finds the other venv's interpreter in $DVRK_OTHER_PYTHON (the cross-version tests).
-# Usage: scripts/test.sh [pytest arguments]   ($DVRK_VENV / $DVRK_SECOND_VENV override the venvs)
+# `make test`: lint once, then the test suite in each project venv, each run naming its LeRobot and Python:
+#   - .venv/ (the current LeRobot): the whole suite, the cross-version tests against each other venv;
+#   - .venv-lerobot-0.6/ and .venv-lerobot-0.4/, where the set-up made them: what a LeRobot release can
+#     change, i.e. every test but the slow end-to-end ones, plus those marked every_release.
+# Every suite runs even when one fails; any failure fails the command.
+# Usage: scripts/test.sh [pytest arguments]   ($DVRK_VENV overrides the default venv; $DVRK_OTHER_VENVS,
+# space-separated, the others)
 set -uo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 primary="${DVRK_VENV:-.venv}"
-second="${DVRK_SECOND_VENV:-.venv-lerobot-0.4}"
+read -r -a others <<<"${DVRK_OTHER_VENVS:-.venv-lerobot-0.6 .venv-lerobot-0.4}"
 [ -x "$primary/bin/python" ] || { echo "test: no $primary/ (run 'make setup')" >&2; exit 1; }
-venvs=("$primary")
-if [ -x "$second/bin/python" ]; then
-    venvs+=("$second")
-elif [ -n "${CI:-}" ]; then
-    echo "test: error: CI runs both suites, but there is no $second/" >&2
-    exit 1
-fi
+present=()
+for venv in "${others[@]}"; do
+    if [ -x "$venv/bin/python" ]; then
+        present+=("$venv")
+    elif [ -n "${CI:-}" ]; then
+        echo "test: error: CI runs every suite, but there is no $venv/" >&2
+        exit 1
+    fi
+done
 
 describe() {
     "$1/bin/python" -c "import importlib.metadata as m, platform
@@ -29,29 +33,34 @@ lint=0
 
 results=()
 status=$lint
-for venv in "${venvs[@]}"; do
-    other=""
-    for candidate in "${venvs[@]}"; do
-        [ "$candidate" = "$venv" ] || other="$(cd "$candidate" && pwd)/bin/python"
-    done
+run_suite() {  # venv, what, DVRK_OTHER_PYTHONS, pytest arguments...
+    local venv="$1" what="$2" pythons="$3" name start rc minutes
+    shift 3
     name="$(describe "$venv")" || { echo "test: $venv/bin/python does not run" >&2; exit 1; }
     echo
-    echo "== test suite: $name ($venv/)"
+    echo "== $what: $name ($venv/)"
     start=$SECONDS
-    DVRK_OTHER_PYTHON="$other" "$venv/bin/python" -m pytest -q -p no:cacheprovider -rs "$@"
+    DVRK_OTHER_PYTHONS="$pythons" "$venv/bin/python" -m pytest -q -p no:cacheprovider -rs "$@"
     rc=$?
     minutes="$(( (SECONDS - start) / 60 ))m$(( (SECONDS - start) % 60 ))s"
     if [ $rc = 0 ]; then
-        results+=("passed  $name ($venv/, $minutes)")
+        results+=("passed  $what: $name ($venv/, $minutes)")
     else
-        results+=("FAILED  $name ($venv/, $minutes, pytest exit $rc)")
+        results+=("FAILED  $what: $name ($venv/, $minutes, pytest exit $rc)")
         status=1
     fi
+}
+
+pythons=""
+for venv in "${present[@]}"; do pythons="${pythons:+$pythons:}$(cd "$venv" && pwd)/bin/python"; done
+run_suite "$primary" "whole suite" "$pythons" "$@"
+for venv in "${present[@]}"; do
+    run_suite "$venv" "release-sensitive part" "" -m "not slow or every_release" "$@"
 done
 
 echo
 echo "== summary"
 [ $lint = 0 ] && echo "passed  lint" || echo "FAILED  lint"
 printf '%s\n' "${results[@]}"
-[ ${#venvs[@]} = 2 ] || echo "(one suite: no $second/; 'make setup' says why)"
+[ ${#present[@]} = ${#others[@]} ] || echo "(not every suite ran: 'make setup' says which venvs it made)"
 exit $status

@@ -89,6 +89,22 @@ class StereoPair:
         return homogeneous(self.rotation, self.translation_mm)
 
 
+def calibration_files(raw_dir: Path) -> list[Path]:
+    """The release's calibration files: a stereoParameters object per pair, an eye-to-hand pose per arm
+    and pair."""
+    files = [raw_dir / f"stereoParams{pair.upper()}.mat" for pair in STEREO_PAIRS]
+    files += [raw_dir / f"Eye2HandResult_R{a}_{pair.upper()}.mat" for pair in STEREO_PAIRS for a in (1, 2)]
+    return files
+
+
+def check_calibration_files(raw_dir: Path) -> None:
+    """Every calibration file is there (reading them takes a second or two: a conversion does it while
+    its videos encode)."""
+    for path in calibration_files(raw_dir):
+        if not path.is_file():
+            raise RawDataError(None, path, "calibration file missing")
+
+
 def read_calibration(raw_dir: Path) -> dict[str, CameraCalibration]:
     """Camera name -> calibration, for all six cameras."""
     calibrations: dict[str, CameraCalibration] = {}

@@ -1,10 +1,10 @@
 """`lerobot-dvrk convert`: raw release -> LeRobot v3.0 dataset, every camera of every trial in parallel.
 
 Two passes. First every selected trial's raw inputs are read and checked (robot log, video headers and
-frame counts, start offset; in parallel, no frame decoded), and the release's calibration read beside
-them; every bad trial is reported at once before anything is encoded. The checked trials also decide
-the dataset-wide layout (how many rows of field g to keep). Then the dataset writer encodes each camera
-of each trial in a worker pool and assembles the dataset.
+frame counts, start offset; in parallel, no frame decoded); every bad trial is reported at once before
+anything is encoded. The checked trials also decide the dataset-wide layout (how many rows of field g to
+keep). Then the dataset writer encodes each camera of each trial in a worker pool, while this process
+reads the release's calibration (which only the vectors need), and assembles the dataset.
 
 Nothing here imports torch or LeRobot's dataset classes (dataset_writer says why), so a bad trial is
 answered, and a good one starts encoding, within the first seconds.
@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 import shutil
 import time
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,10 +27,10 @@ from lerobot_dvrk import __version__
 from lerobot_dvrk.core.lerobot_compat.formats import encoder_options
 from lerobot_dvrk.core.progress import progress
 from lerobot_dvrk.core.schema import CAMERAS, SCHEMA_VERSION, dataset_features, extra_target_rows_for
-from lerobot_dvrk_conversion.calibration import CameraCalibration, read_calibration
+from lerobot_dvrk_conversion.calibration import check_calibration_files, read_calibration
 from lerobot_dvrk_conversion.card import write_card
-from lerobot_dvrk_conversion.dataset_writer import DatasetSpec, EncodingFailed, write_dataset
-from lerobot_dvrk_conversion.episode import RawTrial, inspect_trial, synced_episode
+from lerobot_dvrk_conversion.dataset_writer import DatasetSpec, Encoding, EncodingFailed, write_dataset
+from lerobot_dvrk_conversion.episode import RawTrial, inspect_trial, synced_episode, trial_videos
 from lerobot_dvrk_conversion.errors import BadTrialsError, RawDataError
 from lerobot_dvrk_conversion.metadata import authors_splits, write_release_metadata
 from lerobot_dvrk_conversion.raw_layout import (
@@ -99,7 +99,8 @@ def convert_release(
         provenance=read_provenance(raw_dir),
     )
     workers = max(1, min(workers or os.cpu_count() or 1, len(wanted) * len(CAMERAS)))
-    calibration, inspected, bad = _inspect(release, wanted, workers)
+    check_calibration_files(raw_dir)  # their content is read while the videos encode
+    inspected, bad = _inspect(release, wanted, workers)
     if bad and not skip_bad:
         raise BadTrialsError(
             raw_dir, bad, "nothing was encoded; fix them, or pass --skip-bad to convert the rest"
@@ -113,15 +114,7 @@ def convert_release(
         shutil.rmtree(work)
     report = ConversionReport(root=root, skipped={t: e.relative_to(raw_dir) for t, e in bad.items()})
     report.trials = [raw.trial for raw in inspected]
-    episodes = [
-        synced_episode(
-            raw,
-            calibration,
-            extra_target_rows,
-            _fingerprint(release.files(raw.trial), raw, extra_target_rows),
-        )
-        for raw in inspected
-    ]
+    fingerprints = [_fingerprint(release.files(raw.trial), raw, extra_target_rows) for raw in inspected]
     spec = DatasetSpec(
         repo_id, dataset_features(extra_target_rows), vcodec=vcodec, splits=authors_splits(report.trials)
     )
@@ -133,6 +126,19 @@ def convert_release(
         )
         write_card(built, repo_id)
 
+    encoding = Encoding(
+        [trial_videos(raw, fp) for raw, fp in zip(inspected, fingerprints, strict=True)], spec, work, workers
+    )
+    try:
+        calibration = read_calibration(raw_dir)
+    except BaseException:
+        encoding.abort()  # a release-level error: no trial converts without the calibration
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    episodes = [
+        synced_episode(raw, calibration, extra_target_rows, fp)
+        for raw, fp in zip(inspected, fingerprints, strict=True)
+    ]
     try:
         written = write_dataset(
             episodes,
@@ -144,6 +150,7 @@ def convert_release(
             finish,
             # Packets, not a full decode: the encoder has just written these files and counted their frames.
             validate=lambda built: validate_dataset(built, repo_id, decode_all=False, load=False).problems,
+            encoding=encoding,
         )
     except EncodingFailed as failed:
         kept = len(episodes) - len(failed.report.failed)
@@ -179,27 +186,24 @@ def _inspect_trial(release: Release, trial: int) -> RawTrial:
 
 def _inspect(
     release: Release, trials: list[int], workers: int
-) -> tuple[dict[str, CameraCalibration], list[RawTrial], dict[int, RawDataError]]:
-    """The release's calibration, and every trial's raw inputs checked (no frame decoded), all at once:
-    the good trials in trial order, and the bad. A bad calibration raises (no trial converts without)."""
+) -> tuple[list[RawTrial], dict[int, RawDataError]]:
+    """Every trial's raw inputs checked (no frame decoded), in parallel: the good ones in trial order, and
+    the bad."""
     results: dict[int, RawTrial | RawDataError] = {}
     with progress(desc="checking trials", total=len(trials), unit="trial") as bar:
-        if workers == 1:
-            calibration = read_calibration(release.raw_dir)
+        if workers == 1 or len(trials) == 1:
             for trial in trials:
                 results[trial] = _checked(release, trial)
                 bar.update(1)
         else:
-            with ProcessPoolExecutor(max_workers=min(workers, len(trials) + 1)) as pool:
-                reading: Future = pool.submit(read_calibration, release.raw_dir)
+            with ProcessPoolExecutor(max_workers=min(workers, len(trials))) as pool:
                 futures = {pool.submit(_checked, release, trial): trial for trial in trials}
                 for future in as_completed(futures):
                     results[futures[future]] = future.result()
                     bar.update(1)
-                calibration = reading.result()
     good = [results[t] for t in trials if isinstance(results[t], RawTrial)]
     bad = {t: r for t, r in results.items() if isinstance(r, RawDataError)}
-    return calibration, good, bad
+    return good, bad
 
 
 def _checked(release: Release, trial: int) -> RawTrial | RawDataError:

@@ -16,9 +16,9 @@ result is validated, and only then renamed to the output path.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import shutil
 from collections.abc import Callable
-from concurrent.futures import FIRST_EXCEPTION, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +31,7 @@ from lerobot_dvrk.core.progress import progress
 from lerobot_dvrk.core.schema import FPS, ROBOT_TYPE, TASK, image_key
 from lerobot_dvrk_conversion.atomic import move_into_place
 from lerobot_dvrk_conversion.encode import CameraJob, encode_camera
-from lerobot_dvrk_conversion.episode_source import EpisodeSource
+from lerobot_dvrk_conversion.episode_source import EpisodeSource, EpisodeVideos
 from lerobot_dvrk_conversion.errors import InputError
 from lerobot_dvrk_conversion.stats import aggregate, to_json, vector_stats
 from lerobot_dvrk_conversion.video_io import concatenate, probe_video
@@ -81,6 +81,59 @@ class EncodingFailed(Exception):
         )
 
 
+class Encoding:
+    """Every camera of every episode being encoded by a pool of worker processes, from construction on,
+    so that the caller can do other work (read what only assembly needs) meanwhile. Videos finished by
+    an earlier run with the same fingerprints are reused. `wait` collects the results."""
+
+    def __init__(self, episodes: list[EpisodeVideos], spec: DatasetSpec, work: Path, workers: int):
+        self.jobs = [_camera_jobs(i, episode, spec, work) for i, episode in enumerate(episodes)]
+        self.names = [episode.name for episode in episodes]
+        done = [{key: job.is_done() for key, job in cameras.items()} for cameras in self.jobs]
+        self.reused_episodes = [i for i, flags in enumerate(done) if all(flags.values())]
+        # Longest first, so that the pool does not end on one long job with the other workers idle.
+        self._todo = sorted(
+            (
+                (i, job)
+                for i, cameras in enumerate(self.jobs)
+                for key, job in cameras.items()
+                if not done[i][key]
+            ),
+            key=lambda item: -item[1].source.num_frames,
+        )
+        workers = min(workers, len(self._todo))
+        self._pool = multiprocessing.Pool(workers) if workers > 1 else None
+        self._results = (
+            self._pool.imap_unordered(_attempt, self._todo)
+            if self._pool is not None
+            else (_attempt(item) for item in self._todo)
+        )
+
+    def wait(self) -> dict[int, InputError]:
+        """Wait for every job; the input errors that stopped an episode, by episode index. Any other
+        error stops the pool and propagates."""
+        failed: dict[int, InputError] = {}
+        try:
+            with progress(desc="encoding videos", total=len(self._todo), unit="video") as bar:
+                for episode, error in self._results:
+                    if error is not None:
+                        failed.setdefault(episode, error)
+                    bar.update(1)
+        except BaseException:
+            self.abort()
+            raise
+        if self._pool is not None:
+            self._pool.close()
+            self._pool.join()
+        return failed
+
+    def abort(self) -> None:
+        """Stop the workers now (what they were encoding is left as partial files, never used)."""
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+
+
 def write_dataset(
     episodes: list[EpisodeSource],
     spec: DatasetSpec,
@@ -90,26 +143,22 @@ def write_dataset(
     overwrite: bool = False,
     finish: Callable[[Path], None] | None = None,
     validate: Callable[[Path], list[str]] | None = None,
+    encoding: Encoding | None = None,
 ) -> WriteReport:
-    """Encode, assemble, `finish`, `validate` (a list of problems; any fails the write) and move the
-    dataset into place at `root`. Encoded episodes found in `work` from an earlier run with the same
-    fingerprints are reused. Raises EncodingFailed when some episodes' inputs fail while encoding."""
-    jobs = [_camera_jobs(i, episode, spec, work) for i, episode in enumerate(episodes)]
+    """Encode (or wait for `encoding`, started earlier on these episodes), assemble, `finish`, `validate`
+    (a list of problems; any fails the write) and move the dataset into place at `root`. Raises
+    EncodingFailed when some episodes' inputs fail while encoding."""
+    encoding = encoding or Encoding([episode.videos for episode in episodes], spec, work, workers)
+    if encoding.names != [episode.name for episode in episodes]:
+        raise ValueError("the encoding was started on other episodes")
     report = WriteReport(episodes=len(episodes), frames=sum(e.num_frames for e in episodes))
-    done = [{key: job.is_done() for key, job in cameras.items()} for cameras in jobs]
-    todo = [
-        job
-        for cameras, flags in zip(jobs, done, strict=True)
-        for key, job in cameras.items()
-        if not flags[key]
-    ]
-    report.reused_episodes = [i for i, flags in enumerate(done) if all(flags.values())]
-    report.failed = _run_jobs(todo, workers, {id(j): i for i, c in enumerate(jobs) for j in c.values()})
+    report.reused_episodes = encoding.reused_episodes
+    report.failed = encoding.wait()
     if report.failed:
         raise EncodingFailed(report, work)
     built = work / "dataset"
     shutil.rmtree(built, ignore_errors=True)
-    assemble(episodes, jobs, spec, built)
+    assemble(episodes, encoding.jobs, spec, built)
     if finish is not None:
         finish(built)
     problems = validate(built) if validate is not None else []
@@ -119,7 +168,7 @@ def write_dataset(
     return report
 
 
-def _camera_jobs(index: int, episode: EpisodeSource, spec: DatasetSpec, work: Path) -> dict[str, CameraJob]:
+def _camera_jobs(index: int, episode: EpisodeVideos, spec: DatasetSpec, work: Path) -> dict[str, CameraJob]:
     folder = work / "episodes" / f"{index:06d}"
     cameras = {image_key(c): c for c in episode.cameras}
     missing = sorted(set(spec.video_keys) - set(cameras))
@@ -136,43 +185,14 @@ def _camera_jobs(index: int, episode: EpisodeSource, spec: DatasetSpec, work: Pa
     }
 
 
-def _run_jobs(jobs: list[CameraJob], workers: int, episode_of: dict[int, int]) -> dict[int, InputError]:
-    """Run the jobs, longest first (so the pool does not end on one long job with the other workers
-    idle); the input errors by episode. Any other error stops the pool and propagates."""
-    jobs = sorted(jobs, key=lambda job: -job.source.num_frames)
-    failed: dict[int, InputError] = {}
-    with progress(desc="encoding videos", total=len(jobs), unit="video") as bar:
-        if workers <= 1 or len(jobs) <= 1:
-            for job in jobs:
-                _record(job, _attempt(job), episode_of, failed)
-                bar.update(1)
-            return failed
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
-            futures: dict[Future, CameraJob] = {pool.submit(_attempt, job): job for job in jobs}
-            pending = set(futures)
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_EXCEPTION)
-                for future in finished:
-                    if future.exception() is not None:
-                        for other in pending:
-                            other.cancel()
-                        raise future.exception()
-                    _record(futures[future], future.result(), episode_of, failed)
-                    bar.update(1)
-    return failed
-
-
-def _attempt(job: CameraJob) -> InputError | None:
+def _attempt(item: tuple[int, CameraJob]) -> tuple[int, InputError | None]:
+    """Run one job (in a worker): its episode, and the input error that stopped it if one did."""
+    episode, job = item
     try:
         encode_camera(job)
     except InputError as error:
-        return error
-    return None
-
-
-def _record(job: CameraJob, error: InputError | None, episode_of: dict[int, int], failed: dict) -> None:
-    if error is not None:
-        failed.setdefault(episode_of[id(job)], error)
+        return episode, error
+    return episode, None
 
 
 # --- assembly: LeRobot's v3.0 layout from the encoded episodes -------------------------------------

@@ -36,12 +36,12 @@ from lerobot_dvrk.core.schema import (
 )
 from lerobot_dvrk.core.trials import authors_split
 from lerobot_dvrk_conversion.calibration import CameraCalibration
-from lerobot_dvrk_conversion.episode_source import EpisodeSource, FrameSource
+from lerobot_dvrk_conversion.episode_source import EpisodeSource, EpisodeVideos, FrameSource
 from lerobot_dvrk_conversion.errors import RawDataError
 from lerobot_dvrk_conversion.raw_layout import TrialFiles
 from lerobot_dvrk_conversion.robot_log import RobotLog, read_robot_log
 from lerobot_dvrk_conversion.sync import MAX_SAMPLE_RATE_HZ, implied_sample_rate, sample_frame_indices
-from lerobot_dvrk_conversion.video_io import iter_video_frames, probe_video
+from lerobot_dvrk_conversion.video_io import iter_indexed_frames, probe_video
 
 
 @dataclass(frozen=True)
@@ -71,20 +71,21 @@ class TrialVideo(FrameSource):
         return len(self.frame_indices)
 
     def frames(self) -> Iterator[av.VideoFrame]:
-        """Checks each frame's size and that the whole file decodes."""
+        """Decoded from the keyframe before the first sample's frame to the end of the file, each frame's
+        size checked, and that every frame to the end decodes."""
         repeats = np.bincount(self.frame_indices, minlength=self.source_frame_count)
         decoded = 0
-        for frame in iter_video_frames(self.path, self.trial):
+        for index, frame in iter_indexed_frames(self.path, int(self.frame_indices[0]), self.trial):
             if (frame.height, frame.width) != (VIDEO_HEIGHT, VIDEO_WIDTH):
                 raise RawDataError(
                     self.trial,
                     self.path,
                     f"frame size {frame.width}x{frame.height}, expected {VIDEO_WIDTH}x{VIDEO_HEIGHT}",
                 )
-            if decoded < len(repeats):
-                for _ in range(repeats[decoded]):
+            if index < len(repeats):
+                for _ in range(repeats[index]):
                     yield frame
-            decoded += 1
+            decoded = index + 1
         if decoded != self.source_frame_count:
             raise RawDataError(
                 self.trial,
@@ -143,6 +144,15 @@ def _common_frame_count(files: TrialFiles) -> int:
     return count
 
 
+def trial_videos(raw: RawTrial, fingerprint: dict | None = None) -> EpisodeVideos:
+    """What encoding a trial needs: each camera's frames by the sync rule."""
+    cameras = {
+        camera: TrialVideo(raw.trial, path, raw.frame_indices, raw.source_frame_count)
+        for camera, path in raw.source_videos.items()
+    }
+    return EpisodeVideos(f"trial {raw.trial}", cameras, fingerprint or {})
+
+
 def synced_episode(
     raw: RawTrial,
     calibration: dict[str, CameraCalibration],
@@ -150,20 +160,18 @@ def synced_episode(
     fingerprint: dict | None = None,
 ) -> EpisodeSource:
     """The dataset episode of an inspected trial, field g padded to `extra_target_rows` further rows."""
+    videos = trial_videos(raw, fingerprint)
     return EpisodeSource(
-        name=f"trial {raw.trial}",
+        name=videos.name,
         vectors=episode_vectors(raw.log, calibration, extra_target_rows),
-        cameras={
-            camera: TrialVideo(raw.trial, path, raw.frame_indices, raw.source_frame_count)
-            for camera, path in raw.source_videos.items()
-        },
+        cameras=videos.cameras,
         columns={
             "trial": raw.trial,
             "split": authors_split(raw.trial),
             "source_frame_count": raw.source_frame_count,
             "video_start_offset_s": raw.start_offset_s,
         },
-        fingerprint=fingerprint or {},
+        fingerprint=videos.fingerprint,
     )
 
 

@@ -32,6 +32,15 @@ class FrameSource(ABC):
 
 
 @dataclass(frozen=True)
+class EpisodeVideos:
+    """What encoding needs of an episode: known once its inputs are checked, before its vectors."""
+
+    name: str
+    cameras: dict[str, FrameSource]
+    fingerprint: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class EpisodeSource:
     """One synced episode, ready to encode."""
 
@@ -50,3 +59,7 @@ class EpisodeSource:
     @property
     def num_frames(self) -> int:
         return len(next(iter(self.vectors.values())))
+
+    @property
+    def videos(self) -> EpisodeVideos:
+        return EpisodeVideos(self.name, self.cameras, self.fingerprint)

@@ -112,7 +112,8 @@ def _read_table(paths: list[Path]) -> dict[str, np.ndarray | list]:
     columns: dict = {}
     for name in table.column_names:
         column = table.column(name).combine_chunks()
-        if pa.types.is_list(column.type) or pa.types.is_large_list(column.type) or pa.types.is_fixed_size_list(column.type):
+        kind = column.type
+        if pa.types.is_list(kind) or pa.types.is_large_list(kind) or pa.types.is_fixed_size_list(kind):
             inner = column.type.value_type
             if pa.types.is_floating(inner) or pa.types.is_integer(inner):
                 flat = column.flatten().to_numpy()
@@ -259,8 +260,8 @@ def _check_trials(data: dict, episodes: dict, info: dict, result: Validation) ->
         if info.get("splits") != expected:
             result.notes.append(
                 f"info.json splits {info.get('splits')} are not the authors' split of these trials "
-                f"{expected} (LeRobot's dataset tools reset them): lerobot-dvrk reads each episode's split from "
-                f"{SOURCE_TRIAL}"
+                f"{expected} (LeRobot's dataset tools reset them): lerobot-dvrk reads each episode's split "
+                f"from {SOURCE_TRIAL}"
             )
 
 

@@ -63,6 +63,39 @@ def iter_video_frames(path: Path, trial: int | None = None, threads: int = 1) ->
         raise RawDataError(trial, path, f"video cannot be decoded ({err})") from err
 
 
+def iter_indexed_frames(
+    path: Path, first: int, trial: int | None = None
+) -> Iterator[tuple[int, av.VideoFrame]]:
+    """(frame index, frame) of every frame from `first` to the end, decoded from the last keyframe at or
+    before it: the frames before that keyframe are never decoded (a d-lfd video starts seconds before the
+    robot log, and decoding is the part of a conversion that is not encoding). Indices come from the
+    presentation times; they must follow each other, one frame a step."""
+    try:
+        with av.open(str(path)) as container:
+            stream = container.streams.video[0]
+            stream.thread_count = 1
+            start = stream.start_time or 0
+            seconds_per_frame = 1 / float(stream.average_rate)
+            if first > 0:
+                container.seek(start + int(first * seconds_per_frame / stream.time_base), stream=stream)
+            expected = None
+            for frame in container.decode(stream):
+                index = round(float((frame.pts - start) * frame.time_base) / seconds_per_frame)
+                if expected is None and index > first:  # the seek overshot: decode from the start
+                    yield from _indexed_from_start(path, trial)
+                    return
+                if expected is not None and index != expected:
+                    raise RawDataError(trial, path, f"frame {expected} is missing (the next is {index})")
+                expected = index + 1
+                yield index, frame
+    except (av.error.FFmpegError, IndexError) as err:
+        raise RawDataError(trial, path, f"video cannot be decoded ({err})") from err
+
+
+def _indexed_from_start(path: Path, trial: int | None) -> Iterator[tuple[int, av.VideoFrame]]:
+    yield from enumerate(iter_video_frames(path, trial))
+
+
 def iter_frames(path: Path, trial: int | None = None, threads: int = 1) -> Iterator[np.ndarray]:
     """Every frame of the first video stream as (H, W, 3) uint8 RGB, in presentation order."""
     for frame in iter_video_frames(path, trial, threads):

@@ -15,14 +15,17 @@ import numpy as np
 import torch
 
 from lerobot_dvrk.core.lerobot_compat.datasets import LeRobotDataset, decode_episode_frames
-from lerobot_dvrk.core.schema import ACTION, SCHEMA_VERSION, SETPOINT, STATE
+from lerobot_dvrk.core.schema import ACTION, SETPOINT, STATE
+from lerobot_dvrk.core.trials import authors_split
+from lerobot_dvrk_conversion.dataset_trials import trial_episodes
 
 FRAME_CHUNK = 32
 """Frames decoded per call: one decode of a whole trial's camera would hold all its frames as floats."""
 
 
 class ReplayDataset:
-    """A converted d-lfd dataset on disk, its episodes looked up by the `trial` column of meta/episodes.
+    """A converted d-lfd dataset on disk, its episodes looked up by trial (`dataset_trials`: also in a
+    dataset that LeRobot's dataset tools have edited).
 
     The LeRobotDataset is opened once and loaded episodes are kept: opening one costs seconds (its
     meta/episodes table has hundreds of stats columns), and an evaluation replays every held-out
@@ -37,23 +40,13 @@ class ReplayDataset:
         self.dataset = LeRobotDataset(self.repo_id, root=self.root, video_backend=video_backend)
         self.meta = self.dataset.meta
         self._loaded: dict[int, ReplayEpisode] = {}
-        columns = self.meta.episodes.column_names
-        for column in ("trial", "split"):
-            if column not in columns:
-                where = self.root / "meta" / "episodes"
-                raise ValueError(f"{where}: no '{column}' column; convert with `lerobot-dvrk convert`")
         if SETPOINT not in self.meta.features:
             raise ValueError(
-                f"{self.root}: no '{SETPOINT}' feature: converted before lerobot-dvrk's dataset schema "
-                f"{SCHEMA_VERSION}; convert the raw trials again with `lerobot-dvrk convert`"
+                f"{self.root}: no '{SETPOINT}' feature: converted before lerobot-dvrk's dataset schema 2; "
+                "convert the raw trials again with `lerobot-dvrk convert`"
             )
-        episodes = self.meta.episodes
-        self.episode_of_trial = {
-            int(t): int(e) for t, e in zip(episodes["trial"], episodes["episode_index"], strict=True)
-        }
-        self.split_of_trial = {
-            int(t): str(s) for t, s in zip(episodes["trial"], episodes["split"], strict=True)
-        }
+        self.episode_of_trial = trial_episodes(self.root)
+        self.split_of_trial = {trial: authors_split(trial) for trial in self.episode_of_trial}
 
     @property
     def trials(self) -> list[int]:

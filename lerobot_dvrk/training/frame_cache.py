@@ -247,6 +247,11 @@ class FrameCachedDataset(torch.utils.data.Dataset):
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_frames": None}
 
+    def __getitems__(self, indices: list[int]) -> list[dict]:
+        """A DataLoader's batch (LeRobot 0.7's dataset answers these itself: without this, the batch would
+        come from the wrapped dataset's videos)."""
+        return [self[idx] for idx in indices]
+
     def _camera(self, key: str) -> np.ndarray:
         if self._frames is None:
             self._frames = {k: np.load(self.cache_dir / f"{k}.npy", mmap_mode="r") for k in self.video_keys}

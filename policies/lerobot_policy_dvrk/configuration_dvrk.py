@@ -27,7 +27,6 @@ from lerobot_dvrk.core.schema import (
     ARM1_POSE,
     ARM1_SETPOINT,
     CAMERAS,
-    SCHEMA_VERSION,
     SETPOINT,
     SETPOINT_VALID,
     calibration_pose_key,
@@ -263,7 +262,7 @@ class DvrkConfig(PreTrainedConfig):
             if set(missing) & set(self.kinematic_keys):
                 hint = (
                     f": {', '.join(k for k in missing if k in self.kinematic_keys)} came with lerobot-dvrk's "
-                    f"dataset schema {SCHEMA_VERSION} (setpoints in force at t); a dataset converted before "
+                    "dataset schema 2 (setpoints in force at t); a dataset converted before "
                     "lacks them. Convert it again with `lerobot-dvrk convert`, or train on the paper's "
                     "inputs with --policy.use_setpoint=false"
                 )

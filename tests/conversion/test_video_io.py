@@ -13,6 +13,7 @@ from lerobot_dvrk_conversion.video_io import (
     VideoWriter,
     concatenate,
     iter_frames,
+    iter_indexed_frames,
     iter_video_frames,
     probe_video,
 )
@@ -80,3 +81,44 @@ def test_concatenated_videos_keep_every_packet_and_continue_the_clock(tmp_path):
     assert probe_video(joined).frames == 12
     frames = list(iter_frames(joined))
     assert abs(int(frames[5].mean()) - 100) <= 2 and abs(int(frames[4].mean()) - 80) <= 2
+
+
+def _gop_video(path, frames: int, gop: int) -> list[np.ndarray]:
+    """An h264 video with a keyframe every `gop` frames, each frame its own shade; returns the frames."""
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream(
+            "h264", FPS, options={"g": str(gop), "keyint_min": str(gop), "crf": "18"}
+        )
+        stream.width, stream.height, stream.pix_fmt = 32, 24, "yuv420p"
+        for i in range(frames):
+            frame = av.VideoFrame.from_ndarray(np.full((24, 32, 3), 5 * i, dtype=np.uint8), format="rgb24")
+            frame.pts = i
+            for packet in stream.encode(frame):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+    return list(iter_frames(path))
+
+
+@pytest.mark.parametrize("first", [0, 1, 9, 10, 11, 33])
+def test_decoding_from_a_frame_starts_at_its_keyframe_and_gives_the_full_decodes_frames(tmp_path, first):
+    full = _gop_video(tmp_path / "gop.mp4", frames=40, gop=10)
+    with av.open(str(tmp_path / "gop.mp4")) as container:
+        packets = sorted((p.pts, p.is_keyframe) for p in container.demux(video=0) if p.pts is not None)
+    keyframes = [i for i, (_, key) in enumerate(packets) if key]
+    assert len(keyframes) >= 4
+    decoded = [(i, f.to_ndarray(format="rgb24")) for i, f in iter_indexed_frames(tmp_path / "gop.mp4", first)]
+    assert decoded[0][0] == max(k for k in keyframes if k <= first)  # its keyframe, not frame 0
+    assert [i for i, _ in decoded] == list(range(decoded[0][0], 40))
+    for i, rgb in decoded:
+        np.testing.assert_array_equal(rgb, full[i])
+
+
+@pytest.mark.real_data
+def test_a_real_trial_decodes_from_its_first_samples_keyframe_as_in_full(real_raw):
+    path = real_raw / "1" / "p1_left.mp4"
+    full = list(iter_frames(path))
+    decoded = list(iter_indexed_frames(path, 92))  # trial 1's first sample shows frame 92
+    assert 0 < decoded[0][0] <= 92 and decoded[-1][0] == len(full) - 1
+    for i, frame in decoded[:: len(decoded) // 7]:
+        np.testing.assert_array_equal(frame.to_ndarray(format="rgb24"), full[i])

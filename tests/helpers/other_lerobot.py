@@ -1,9 +1,9 @@
-"""The project venv with the other supported LeRobot, for the tests that cross versions.
+"""The project venvs with the other supported LeRobot releases, for the tests that cross versions.
 
-`make test` runs the suite in each venv and tells each run the other one's interpreter in
-$DVRK_OTHER_PYTHON (empty when there is only one venv). Without the variable the venvs that
-`make setup` makes are tried (.venv/, .venv-lerobot-0.4/). Tests that need the other LeRobot skip,
-saying why, when there is none.
+`make test` tells the suite of the default venv the interpreters of the others in $DVRK_OTHER_PYTHONS
+(`os.pathsep`-separated), and the other suites an empty list: each pair of releases is then crossed
+once, both ways. Without the variable the venvs that `make setup` makes are tried (KNOWN_VENVS). The
+`other_lerobot` fixture runs a test once per other venv; it skips, saying why, where there is none.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import pytest
 from lerobot_dvrk.core.lerobot_compat import LEROBOT_VERSION
 
 REPO = Path(__file__).resolve().parents[2]
-KNOWN_VENVS = (".venv", ".venv-lerobot-0.4")
+KNOWN_VENVS = (".venv", ".venv-lerobot-0.6", ".venv-lerobot-0.4")
 
 
 @dataclass(frozen=True)
@@ -71,33 +71,39 @@ def _probe(python: Path) -> tuple[str, str] | None:
     return prefix, version
 
 
-def find_other_lerobot() -> OtherLeRobot | None:
-    """The interpreter of a venv with another LeRobot than this one, None if there is none."""
-    named = os.environ.get("DVRK_OTHER_PYTHON")
+def other_pythons() -> list[Path]:
+    """The interpreters of the other venvs: as $DVRK_OTHER_PYTHONS names them, else those of
+    KNOWN_VENVS that exist (this one is recognised and left out when the fixture probes them)."""
+    named = os.environ.get("DVRK_OTHER_PYTHONS")
     if named is not None:
-        candidates = [Path(named)] if named else []
-    else:
-        candidates = [REPO / venv / "bin" / "python" for venv in KNOWN_VENVS]
-    for python in candidates:
-        found = _probe(python) if python.is_file() else None
-        if found is None:
-            continue
-        prefix, version = found
-        if Path(prefix).resolve() != Path(sys.prefix).resolve() and version != str(LEROBOT_VERSION):
-            return OtherLeRobot(python, version)
-    return None
+        return [Path(p) for p in named.split(os.pathsep) if p]
+    return [
+        REPO / venv / "bin" / "python" for venv in KNOWN_VENVS if (REPO / venv / "bin" / "python").is_file()
+    ]
 
 
-@pytest.fixture(scope="session")
-def other_lerobot() -> OtherLeRobot:
-    other = find_other_lerobot()
+def _other_lerobot(python: Path) -> OtherLeRobot | None:
+    """That interpreter as another LeRobot than this one, None if it does not run or is this one."""
+    found = _probe(python) if python.is_file() else None
+    if found is None:
+        return None
+    prefix, version = found
+    if Path(prefix).resolve() == Path(sys.prefix).resolve() or version == str(LEROBOT_VERSION):
+        return None
+    return OtherLeRobot(python, version)
+
+
+@pytest.fixture(
+    scope="session", params=other_pythons() or [None], ids=lambda p: p.parent.parent.name if p else "none"
+)
+def other_lerobot(request) -> OtherLeRobot:
+    other = None if request.param is None else _other_lerobot(request.param)
     if other is None:
-        where = os.environ.get("DVRK_OTHER_PYTHON")
-        looked = f"DVRK_OTHER_PYTHON={where!r}" if where is not None else ", ".join(KNOWN_VENVS)
-        hint = (
-            "'make setup' makes .venv-lerobot-0.4/ (LeRobot 0.4.4) where a Python 3.11 exists"
-            if LEROBOT_VERSION.major > 0 or LEROBOT_VERSION.minor >= 6
-            else "'make setup' makes .venv/ with LeRobot 0.6.1 where a Python 3.12 exists"
+        where = os.environ.get("DVRK_OTHER_PYTHONS")
+        looked = f"DVRK_OTHER_PYTHONS={where!r}" if where is not None else ", ".join(KNOWN_VENVS)
+        what = request.param or "no other venv"
+        pytest.skip(
+            f"{what}: no venv with another LeRobot than {LEROBOT_VERSION} ({looked}); `make test` crosses "
+            "each pair of releases in the suite of the default venv"
         )
-        pytest.skip(f"no venv with another LeRobot than {LEROBOT_VERSION} ({looked}); {hint}")
     return other

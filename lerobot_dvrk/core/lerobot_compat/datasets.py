@@ -62,6 +62,7 @@ __all__ = [
     "load_info",
     "returns_uint8",
     "sample_indices",
+    "viewer_series_names",
     "write_info",
 ]
 
@@ -174,3 +175,11 @@ def decode_episode_frames(
     """
     frames = _reader(dataset)._query_videos({video_key: list(timestamps)}, episode_index)[video_key]
     return frames.unsqueeze(0) if frames.dim() == 3 else frames  # LeRobot squeezes a single timestamp
+
+
+def viewer_series_names(dataset: LeRobotDataset, key: str) -> list[str]:
+    """The names `lerobot-dataset-viz` gives a vector feature's lines (LeRobot >= 0.6; needs its viz
+    extra, rerun). Raises ImportError where either is missing."""
+    from lerobot.scripts.lerobot_dataset_viz import get_feature_names
+
+    return get_feature_names(dataset, key)
