@@ -1,21 +1,27 @@
-"""Conversion speed: this converter vs LeRobot's plain recording path vs the encode-only floor.
+"""Conversion speed: `lerobot-dvrk convert` vs the encode-only floor vs LeRobot's own recording path,
+and how fast the command answers.
 
-    .venv/bin/python benchmarks/bench_conversion.py                      # 4 real trials, both codecs
-    .venv/bin/python benchmarks/bench_conversion.py --trials 1-8 --repeats 2 --codecs libsvtav1
+    .venv/bin/python benchmarks/bench_conversion.py                    # 4 real trials, libsvtav1
+    .venv/bin/python benchmarks/bench_conversion.py --trials 1-30 --variants converter,floor --repeats 2
 
 On the same trials and codec settings (LeRobot's: g=2, crf=30, SVT-AV1 preset 12), in one run:
-  (a) converter  `convert_release`: trials in parallel, streamed decode -> encode, LeRobot metadata,
-                 `aggregate_datasets`, its validation (frames counted from packets; reported with
-                 and without the validation pass);
-  (b) plain      LeRobot's documented path: `LeRobotDataset.create` (lerobot-record's image writer:
-                 4 threads a camera), `add_frame` per sample (PNG files), `save_episode` per trial
-                 (its default parallel encoding: a process per camera);
+  (a) converter  the `lerobot-dvrk convert` command as a user runs it, timed from outside its process:
+                 interpreter start-up and imports, the checks of every trial, the encoding (every camera
+                 of every trial a job of a worker pool), the assembly and the validation;
+  (b) plain      LeRobot's documented path in a process of its own: `LeRobotDataset.create`
+                 (lerobot-record's image writer: 4 threads a camera), `add_frame` per sample (PNG files),
+                 `save_episode` per trial (its default: a process per camera), `finalize`. Timed from
+                 outside its process too (`plain`), and inside it from the first `add_frame` on
+                 (`plain, recording only`: without its imports and the reading of the inputs);
   (c) floor      only the encoding of the output frames: every synced frame decoded beforehand, then
-                 encoded with the converter's settings on the same number of worker processes, one job
-                 per (trial, camera) so the workers stay busy to the end; nothing else is timed.
-Each variant runs in its own child process (peak memory = PSS summed over it and its workers); the
-variants of a repetition run back to back, in an order rotated between repetitions. Without the real
-trials the benchmark falls back to synthetic ones (printed).
+                 encoded with (a)'s settings by the same number of worker processes, started and warmed
+                 before the clock, one job per (trial, camera), longest first.
+Then the answers that do not encode: the command on the same trials with one Data.mat cut short (it
+must fail, naming the trial and file), and `--help` / `--version`.
+
+The variants of a repetition run back to back, in an order rotated between repetitions; the ratios are
+between the best times of one run. Peak memory is the largest resident set of any process of a
+variant. Without the real trials the benchmark falls back to synthetic ones (printed).
 """
 
 from __future__ import annotations
@@ -24,19 +30,22 @@ import argparse
 import json
 import multiprocessing
 import os
+import resource
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from measure import emit, load, machine, real_raw_dir, run_child
+from measure import emit, load, machine, real_raw_dir
 
 FULL_RELEASE_FRAMES = 9901 * 6
 """Output frames of the full 60-trial release: 9,901 robot samples (DatasetSize.csv), six cameras."""
 
 VARIANTS = ("converter", "plain", "floor")
+LEROBOT_DVRK = Path(sys.executable).with_name("lerobot-dvrk")
 _FLOOR_FRAMES: dict = {}  # (trial, camera) -> synced frames, inherited by the forked floor workers
 
 
@@ -44,7 +53,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     parser.add_argument("--raw-dir", type=Path, help="d-lfd Data/ folder (default: the shared real trials)")
     parser.add_argument("--trials", default="1-4", help="trials to convert, e.g. 1-4 or 1,5,9")
-    parser.add_argument("--codecs", default="libsvtav1,h264", help="comma-separated vcodecs")
+    parser.add_argument("--codecs", default="libsvtav1", help="comma-separated vcodecs (libsvtav1, h264)")
     parser.add_argument("--workers", type=int, default=os.cpu_count(), help="converter/floor workers")
     parser.add_argument("--repeats", type=int, default=1, help="interleaved repetitions of every variant")
     parser.add_argument("--variants", default=",".join(VARIANTS), help="subset of converter,plain,floor")
@@ -68,6 +77,7 @@ def main() -> int:
         variants = args.variants.split(",")
         for codec in args.codecs.split(","):
             _compare(raw, args, codec, variants, work)
+        _answers(raw, args, work)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return 0
@@ -80,14 +90,40 @@ def _compare(raw: Path, args, codec: str, variants: list[str], work: Path) -> No
         for variant in order:
             before = load()
             out = work / f"{variant}-{codec}-{rep}"
-            child = [__file__, "--child", variant, "--out", str(out), "--raw-dir", str(raw)]
-            child += ["--trials", args.trials, "--codecs", codec, "--workers", str(args.workers)]
-            result, peak_gib = run_child(child)
+            result = _run_variant(variant, raw, args, codec, out)
             shutil.rmtree(out, ignore_errors=True)
-            result.update(peak_gib=peak_gib, load_before=before, load_after=load())
+            result.update(load_before=before, load_after=load())
             runs[variant].append(result)
             print(f"  [{codec} rep {rep + 1}] {variant}: {json.dumps(result)}", flush=True)
     _summarise(codec, runs)
+
+
+def _run_variant(variant: str, raw: Path, args, codec: str, out: Path) -> dict:
+    if variant == "converter":
+        command = [str(LEROBOT_DVRK), "--quiet", "convert", "--raw-dir", str(raw), "--trials", args.trials]
+        command += ["--repo-id", "bench/converter", "--root", str(out), "--vcodec", codec]
+        command += ["--workers", str(args.workers)]
+        wall, peak, _ = _timed_process(command)
+        return {"wall_s": wall, "frames": _frames(out), "peak_gib": peak}
+    child = [sys.executable, __file__, "--child", variant, "--out", str(out), "--raw-dir", str(raw)]
+    child += ["--trials", args.trials, "--codecs", codec, "--workers", str(args.workers)]
+    wall, peak, stdout = _timed_process(child)
+    result = json.loads(stdout.strip().splitlines()[-1])
+    if variant == "plain":
+        result["process_s"] = wall
+    return {**result, "peak_gib": peak}
+
+
+def _timed_process(command: list[str], expect_ok: bool = True) -> tuple[float, float, str]:
+    """Wall time of a whole process, its tree's largest resident set (GiB) and its stdout."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if expect_ok and done.returncode != 0:
+        raise RuntimeError(f"{command} failed ({done.returncode}):\n{done.stderr[-3000:]}")
+    peak = max(before, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 2**20
+    return wall, peak, done.stdout if expect_ok else done.stderr
 
 
 def _best(results: list[dict], key: str = "wall_s") -> float:
@@ -97,29 +133,60 @@ def _best(results: list[dict], key: str = "wall_s") -> float:
 def _summarise(codec: str, runs: dict[str, list[dict]]) -> None:
     frames = next(iter(runs.values()))[0]["frames"]
     print(f"\n{codec}: {frames} output frames (best of the repetitions; ratios between best times)")
-    print(f"  {'variant':<26}{'wall s':>9}{'frames/s':>10}{'peak GiB':>10}")
-    rows = []
+    print(f"  {'variant':<28}{'wall s':>9}{'frames/s':>10}{'peak GiB':>10}")
+    walls: dict[str, float] = {}
     for variant, results in runs.items():
-        rows.append((variant, _best(results), max(r["peak_gib"] for r in results)))
-        if variant.startswith("converter"):
-            unvalidated = min(r["wall_s"] - r["validate_s"] for r in results)
-            rows.append((f"{variant} w/o validation", unvalidated, None))
-    for name, wall, peak in rows:
-        peak_text = f"{peak:>10.2f}" if peak is not None else f"{'':>10}"
-        print(f"  {name:<26}{wall:>9.1f}{frames / wall:>10.0f}{peak_text}")
-    walls = {name: wall for name, wall, _ in rows}
-    for name in [n for n in walls if n.startswith("converter")]:
+        peak = max(r["peak_gib"] for r in results)
+        rows = [(variant, _best(results))]
+        if variant == "plain":
+            rows = [("plain", _best(results, "process_s")), ("plain, recording only", _best(results))]
+        for name, wall in rows:
+            walls[name] = wall
+            print(f"  {name:<28}{wall:>9.1f}{frames / wall:>10.0f}{peak:>10.2f}")
+    if "converter" in walls:
         if "plain" in walls:
-            print(f"  plain / {name}: {walls['plain'] / walls[name]:.2f}x (target >= 2)")
+            print(f"  plain / converter: {walls['plain'] / walls['converter']:.2f}x (target >= 2.5)")
+            recording = walls["plain, recording only"] / walls["converter"]
+            print(f"  plain (recording only) / converter: {recording:.2f}x")
         if "floor" in walls:
-            print(f"  {name} / floor: {walls[name] / walls['floor']:.2f}x (target <= 1.25)")
-    for name in [n for n in walls if n.startswith("converter") and "w/o" not in n]:
-        estimate = FULL_RELEASE_FRAMES / (frames / walls[name])
-        print(f"  60-trial estimate ({name}, {frames / walls[name]:.0f} frames/s): {estimate / 60:.1f} min")
-    for variant, results in runs.items():
-        if variant.startswith("converter"):
-            parts = {k: round(min(r[k] for r in results), 1) for k in ("aggregate_s", "validate_s")}
-            print(f"  {variant} parts (best): {parts}")
+            print(f"  converter / floor: {walls['converter'] / walls['floor']:.2f}x (target <= 1.1)")
+        rate = frames / walls["converter"]
+        print(f"  60-trial estimate ({rate:.0f} frames/s): {FULL_RELEASE_FRAMES / rate / 60:.1f} min")
+
+
+def _answers(raw: Path, args, work: Path) -> None:
+    """How fast the command answers without encoding: a bad trial, --help, --version."""
+    bad = work / "bad" / "Data"  # the same release, linked, with one trial's robot log cut short
+    bad.mkdir(parents=True)
+    trials = _parse_trials(args.trials)
+    for entry in raw.iterdir():
+        if entry.is_file():
+            (bad / entry.name).symlink_to(entry)
+        elif entry.name.isdigit() and int(entry.name) in trials:
+            (bad / entry.name).mkdir()
+            for file in entry.iterdir():
+                (bad / entry.name / file.name).symlink_to(file)
+    victim = bad / str(trials[len(trials) // 2]) / "Data.mat"
+    data = victim.resolve().read_bytes()
+    victim.unlink()
+    victim.write_bytes(data[: len(data) // 3])
+    command = [str(LEROBOT_DVRK), "--quiet", "convert", "--raw-dir", str(bad), "--trials", args.trials]
+    command += ["--repo-id", "bench/bad", "--root", str(work / "bad-out"), "--vcodec", "h264"]
+    walls = []
+    for _ in range(3):
+        wall, _, stderr = _timed_process(command, expect_ok=False)
+        walls.append(wall)
+    print(f"\nanswers without encoding (best of 3; {load()}):")
+    print(f"  bad trial: {min(walls):.2f} s (target <= 3): {stderr.strip().splitlines()[-1][:150]}")
+    for flags in (["--version"], ["--help"], ["convert", "--help"]):
+        best = min(_timed_process([str(LEROBOT_DVRK), *flags])[0] for _ in range(3))
+        print(f"  lerobot-dvrk {' '.join(flags)}: {best:.2f} s (target < 1)")
+
+
+def _frames(root: Path) -> int:
+    info = json.loads((root / "meta" / "info.json").read_text())
+    videos = sum(1 for ft in info["features"].values() if ft["dtype"] == "video")
+    return info["total_frames"] * videos
 
 
 # --- children: one variant each, result as a JSON line -------------------------------------------------
@@ -130,7 +197,6 @@ def _child(args) -> int:
     trials = _parse_trials(args.trials)
     codec = args.codecs
     run = {
-        "converter": lambda: _run_converter(args.raw_dir, trials, codec, args.workers, args.out),
         "plain": lambda: _run_plain(args.raw_dir, trials, codec, args.out),
         "floor": lambda: _run_floor(args.raw_dir, trials, codec, args.workers, args.out),
     }[args.child]
@@ -145,8 +211,8 @@ def _parse_trials(text: str) -> list[int]:
 
 
 def _episodes(raw: Path, trials: list[int]):
-    """The synced episodes (robot log + frame picks) of `trials`, as the converter builds them: all
-    inspected first, so that they share the layout of field g."""
+    """The synced episodes (robot log + frame picks) of `trials`, as the converter builds them."""
+    from lerobot_dvrk.core.schema import extra_target_rows_for
     from lerobot_dvrk_conversion.calibration import read_calibration
     from lerobot_dvrk_conversion.episode import inspect_trial, synced_episode
     from lerobot_dvrk_conversion.raw_layout import TrialFiles, read_dataset_size, read_start_offsets
@@ -156,50 +222,15 @@ def _episodes(raw: Path, trials: list[int]):
         inspect_trial(TrialFiles(trial, raw / str(trial)), offsets[trial], sizes.get(trial))
         for trial in trials
     ]
-    extra_rows = max(t.log.max_extra_target_rows for t in inspected)
-    for raw_trial in inspected:
-        yield synced_episode(raw_trial, calibration, extra_rows)
-
-
-def _run_converter(raw: Path, trials: list[int], codec: str, workers: int, out: Path) -> dict:
-    from lerobot_dvrk_conversion import convert
-
-    parts = {"aggregate_s": 0.0, "validate_s": 0.0}
-
-    def timing(name: str, fn):
-        def wrapper(*a, **k):
-            start = time.perf_counter()
-            try:
-                return fn(*a, **k)
-            finally:
-                parts[name] += time.perf_counter() - start
-
-        return wrapper
-
-    # Instrumentation only: the converter runs unchanged, these two calls are timed on the way.
-    convert.merge_shards = timing("aggregate_s", convert.merge_shards)
-    convert.validate_dataset = timing("validate_s", convert.validate_dataset)
-    start = time.perf_counter()
-    report = convert.convert_release(
-        raw, "bench/converter", out, trials=trials, workers=workers, vcodec=codec
-    )
-    wall = time.perf_counter() - start
-    return {"wall_s": wall, "frames": _frames(out), "trials": report.trials, **parts}
-
-
-def _frames(root: Path) -> int:
-    info = json.loads((root / "meta" / "info.json").read_text())
-    videos = sum(1 for ft in info["features"].values() if ft["dtype"] == "video")
-    return info["total_frames"] * videos
+    extra_rows = extra_target_rows_for(max(t.log.max_extra_target_rows for t in inspected))
+    return [synced_episode(raw_trial, calibration, extra_rows) for raw_trial in inspected], extra_rows
 
 
 def _run_plain(raw: Path, trials: list[int], codec: str, out: Path) -> dict:
     from lerobot_dvrk.core.lerobot_compat.datasets import create_recording_dataset, finish_recording
     from lerobot_dvrk.core.schema import CAMERAS, FPS, ROBOT_TYPE, TASK, dataset_features, image_key
-    from lerobot_dvrk_conversion.dataset_writer import synced_frames
 
-    episodes = list(_episodes(raw, trials))
-    extra_rows = (episodes[0].vectors["observation.target.pixels_extra"].shape[1] - 1) // 2
+    episodes, extra_rows = _episodes(raw, trials)
     start = time.perf_counter()
     dataset = create_recording_dataset(
         "bench/plain",
@@ -211,7 +242,7 @@ def _run_plain(raw: Path, trials: list[int], codec: str, out: Path) -> dict:
         vcodec=codec,
     )
     for episode in episodes:
-        streams = [synced_frames(episode, camera) for camera in CAMERAS]
+        streams = [episode.cameras[camera].frames() for camera in CAMERAS]
         for k, frames in enumerate(zip(*streams, strict=True)):
             sample = {
                 image_key(c): f.to_ndarray(format="rgb24") for c, f in zip(CAMERAS, frames, strict=True)
@@ -225,11 +256,11 @@ def _run_plain(raw: Path, trials: list[int], codec: str, out: Path) -> dict:
 
 def _run_floor(raw: Path, trials: list[int], codec: str, workers: int, out: Path) -> dict:
     from lerobot_dvrk.core.schema import CAMERAS
-    from lerobot_dvrk_conversion.dataset_writer import synced_frames
 
-    for episode in _episodes(raw, trials):
+    episodes, _ = _episodes(raw, trials)
+    for trial, episode in zip(trials, episodes, strict=True):
         for camera in CAMERAS:
-            _FLOOR_FRAMES[(episode.trial, camera)] = list(synced_frames(episode, camera))
+            _FLOOR_FRAMES[(trial, camera)] = list(episode.cameras[camera].frames())
     out.mkdir(parents=True)
     jobs = sorted(_FLOOR_FRAMES, key=lambda job: -len(_FLOOR_FRAMES[job]))  # longest first
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:

@@ -163,7 +163,7 @@ def concatenate(inputs: list[Path], output: Path) -> None:
             with av.open(str(path)) as source:
                 source_stream = source.streams.video[0]
                 if stream is None:
-                    stream = out.add_stream_from_template(source_stream)
+                    stream = out.add_stream_from_template(source_stream, opaque=True)
                 end = offset
                 for packet in source.demux(source_stream):
                     if packet.dts is None:  # the demuxer's end-of-stream packet

@@ -1,6 +1,8 @@
 """`lerobot-dvrk validate ROOT`: every check a converted dataset must pass (lerobot_dvrk_conversion.validate).
 
 The problems found are listed on stdout, then one error line says how many; exit 1 when there are any.
+Notes (what the dataset lacks, e.g. the files LeRobot's dataset tools drop, and what still works) are
+listed too, and do not fail it.
 """
 
 from __future__ import annotations
@@ -28,13 +30,17 @@ def run(args: argparse.Namespace) -> int:
     started = time.monotonic()
     from lerobot_dvrk_conversion.validate import validate_dataset
 
-    problems = validate_dataset(args.root, args.repo_id, decode_all=not args.packets_only)
-    for problem in problems:
+    validation = validate_dataset(args.root, args.repo_id, decode_all=not args.packets_only)
+    for note in validation.notes:
+        print(f"  note: {note}")
+    for problem in validation.problems:
         print(f"  - {problem}")
-    if problems:
-        raise CliError(f"{args.root}: {len(problems)} problem(s), listed above")
+    if validation.problems:
+        raise CliError(f"{args.root}: {len(validation.problems)} problem(s), listed above")
     info = json.loads((args.root / "meta" / "info.json").read_text())
     counted = "packets" if args.packets_only else "decoded frames"
     done = f"valid: {info['total_episodes']} episodes, {info['total_frames']} frames, {counted} checked"
+    if validation.notes:
+        done += f" ({len(validation.notes)} note(s) above)"
     print(summary(done, started, args.root))
     return 0

@@ -160,6 +160,17 @@ def test_synth_and_convert_end_in_a_summary_line(release):
 
 
 @pytest.mark.slow
+def test_a_quiet_conversion_prints_nothing_on_stderr(release):
+    """No bar, and none of FFmpeg's notes (the encoders' banners, the faststart pass of each joined video)."""
+    base, _, _ = release
+    quiet = lerobot_dvrk(
+        "--quiet convert --raw-dir Data --repo-id local/q --root quiet --vcodec libsvtav1", base
+    )
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
+    assert quiet.stdout.startswith("converted 2 trials")
+
+
+@pytest.mark.slow
 def test_validate_ends_in_a_summary_line(release):
     base, _, _ = release
     result = lerobot_dvrk("validate dataset --packets-only", base)

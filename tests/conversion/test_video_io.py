@@ -8,6 +8,7 @@ import av
 import numpy as np
 import pytest
 
+from lerobot_dvrk.core.lerobot_compat.formats import VCODECS
 from lerobot_dvrk.core.schema import FPS
 from lerobot_dvrk_conversion.video_io import (
     VideoWriter,
@@ -65,11 +66,12 @@ def test_decoded_frames_reencode_like_fresh_rgb_frames(tmp_path):
         assert 10 * np.log10(255**2 / max(mse, 1e-9)) > 30
 
 
-def test_concatenated_videos_keep_every_packet_and_continue_the_clock(tmp_path):
+@pytest.mark.parametrize("vcodec", VCODECS)
+def test_concatenated_videos_keep_every_packet_and_continue_the_clock(tmp_path, vcodec):
     parts = []
     for i, n in enumerate((5, 7)):
         path = tmp_path / f"part{i}.mp4"
-        with VideoWriter(path, 32, 24, FPS, "h264") as writer:
+        with VideoWriter(path, 32, 24, FPS, vcodec) as writer:
             for k in range(n):
                 writer.write(np.full((24, 32, 3), 20 * k + 100 * i, dtype=np.uint8))
         parts.append(path)
