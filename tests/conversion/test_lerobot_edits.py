@@ -23,14 +23,19 @@ from lerobot_dvrk_conversion.dataset_trials import episode_trials
 from lerobot_dvrk_conversion.synth import write_synthetic_release
 from lerobot_dvrk_conversion.validate import validate_dataset
 
-pytestmark = [pytest.mark.every_release, pytest.mark.slow]
-
-HAS_RECOMPUTE = LEROBOT_VERSION.minor >= 6
-"""`recompute_stats` came with LeRobot 0.6."""
+pytestmark = [
+    pytest.mark.every_release,
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        LEROBOT_VERSION.minor < 6,
+        reason="LeRobot 0.4.4's lerobot-edit-dataset has no --new_root and no recompute_stats: the edits are "
+        "tested under 0.6.1 and 0.7.1",
+    ),
+]
 
 
 def _edit(home: Path, *args: str) -> None:
-    """LeRobot's lerobot-edit-dataset, datasets found by repo id under `home` (0.4.4 merges only so)."""
+    """LeRobot's lerobot-edit-dataset, datasets found by repo id under `home`."""
     script = Path(sys.executable).with_name("lerobot-edit-dataset")
     env = {**os.environ, "HF_LEROBOT_HOME": str(home), "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1"}
     done = subprocess.run([str(script), *args], capture_output=True, text=True, env=env, timeout=300)
@@ -61,9 +66,8 @@ def edits(tmp_path_factory) -> dict[str, Path]:
         "merged": home / "local" / "merged",
         "removed": home / "local" / "removed",
     }
-    if HAS_RECOMPUTE:
-        _edit(home, *a, "--new_repo_id", "local/restats", "--operation.type", "recompute_stats")
-        out["recomputed"] = home / "local" / "restats"
+    _edit(home, *a, "--new_repo_id", "local/restats", "--operation.type", "recompute_stats")
+    out["recomputed"] = home / "local" / "restats"
     return {"original": home / "local" / "a", **out}
 
 
@@ -78,8 +82,6 @@ EXPECTED_TRIALS = {
 
 @pytest.mark.parametrize("edit", list(EXPECTED_TRIALS))
 def test_the_edited_dataset_still_knows_its_trials_split_and_calibration(edits, edit):
-    if edit not in edits:
-        pytest.skip(f"LeRobot {LEROBOT_VERSION}'s lerobot-edit-dataset has no recompute_stats")
     root = edits[edit]
     assert list(episode_trials(root).values()) == EXPECTED_TRIALS[edit]
     validation = validate_dataset(root, decode_all=False)
