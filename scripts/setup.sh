@@ -94,7 +94,7 @@ make_venv() {
     echo "setup: installing LeRobot $lerobot and this package into $dir (Python $want; log: $dir.setup.log)"
     {
         "$dir/bin/python" -m pip install --quiet --upgrade pip \
-            && "$dir/bin/python" -m pip install --quiet -e ".[dev]" -e envs -e "robot[ros]" -e "teleoperator[ros]" \
+            && "$dir/bin/python" -m pip install --quiet -e ".[dev,distributed]" -e envs -e "robot[ros]" -e "teleoperator[ros]" \
                 "lerobot[$extras]==$lerobot"
     } >"$dir.setup.log" 2>&1 || fail "pip install failed in $dir (the end of $dir.setup.log:
 $(tail -n 20 "$dir.setup.log"))"

@@ -179,7 +179,14 @@ def _camera_jobs(index: int, episode: EpisodeVideos, spec: DatasetSpec, work: Pa
             episode.cameras[cameras[key]],
             folder / f"{cameras[key]}.mp4",
             spec.vcodec,
-            {**episode.fingerprint, "episode": episode.name, "camera": cameras[key], "vcodec": spec.vcodec},
+            spec.fps,
+            {
+                **episode.fingerprint,
+                "episode": episode.name,
+                "camera": cameras[key],
+                "vcodec": spec.vcodec,
+                "fps": spec.fps,
+            },
         )
         for key in spec.video_keys
     }

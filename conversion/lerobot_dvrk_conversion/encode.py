@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_dvrk.core.schema import FPS, VIDEO_HEIGHT, VIDEO_WIDTH
+from lerobot_dvrk.core.schema import VIDEO_HEIGHT, VIDEO_WIDTH
 from lerobot_dvrk_conversion.episode_source import FrameSource
 from lerobot_dvrk_conversion.image_stats import ImageStats
 from lerobot_dvrk_conversion.stats import Stats, downsample, sample_indices
@@ -24,11 +24,12 @@ from lerobot_dvrk_conversion.video_io import VideoWriter, probe_video
 
 @dataclass(frozen=True)
 class CameraJob:
-    """Encode `source` into `video`; `record` is the finished job's record (stats and fingerprint)."""
+    """Encode `source` into `video` at `fps`; `record` is the finished job's record (stats, fingerprint)."""
 
     source: FrameSource
     video: Path
     vcodec: str
+    fps: int
     fingerprint: dict
 
     @property
@@ -55,7 +56,7 @@ def encode_camera(job: CameraJob) -> None:
     partial = job.video.with_name(job.video.name + ".partial.mp4")
     job.video.parent.mkdir(parents=True, exist_ok=True)
     try:
-        stats = _encode(job.source, partial, job.vcodec)
+        stats = _encode(job.source, partial, job.vcodec, job.fps)
         written = probe_video(partial).frames
         if written != job.source.num_frames:
             raise RuntimeError(
@@ -68,11 +69,11 @@ def encode_camera(job: CameraJob) -> None:
     job.record.write_text(json.dumps(record))
 
 
-def _encode(source: FrameSource, out: Path, vcodec: str) -> Stats:
+def _encode(source: FrameSource, out: Path, vcodec: str, fps: int) -> Stats:
     n = source.num_frames
     stats_at = set(sample_indices(n))
     stats = ImageStats()
-    with VideoWriter(out, VIDEO_WIDTH, VIDEO_HEIGHT, FPS, vcodec) as writer:
+    with VideoWriter(out, VIDEO_WIDTH, VIDEO_HEIGHT, fps, vcodec) as writer:
         for frame in source.frames():
             if writer.frames_written in stats_at:
                 stats.add(downsample(frame.to_ndarray(format="rgb24").transpose(2, 0, 1)))

@@ -95,10 +95,10 @@ def validate_dataset(
         return result
     _check_features(features, result)
     _check_rows(data, episodes, info, result)
-    _check_trials(data, episodes, info, result)
+    trials = _check_trials(data, episodes, info, result)
     _check_videos(root, episodes, info, _frame_times if decode_all else _packet_times, result)
     _check_stats(root, features, result)
-    _check_release_files(root, features, result)
+    _check_release_files(root, features, any(t != NOT_A_TRIAL for t in trials), result)
     if load and not result.problems:
         _check_loading(repo_id or f"local/{root.name}", root, features, result)
     return result
@@ -228,12 +228,12 @@ def _episode_trial(episodes: dict, e: int, data: dict) -> int | None:
     return int(episodes["trial"][e]) if "trial" in episodes else None
 
 
-def _check_trials(data: dict, episodes: dict, info: dict, result: Validation) -> None:
+def _check_trials(data: dict, episodes: dict, info: dict, result: Validation) -> list[int]:
     """Each episode one trial throughout; the episode columns and info.json's splits, where present,
-    agreeing with it, and notes for what an edit dropped or reset."""
+    agreeing with it, and notes for what an edit dropped or reset. Returns each episode's trial."""
     if SOURCE_TRIAL not in data:
         result.notes.append(f"no {SOURCE_TRIAL}: the episodes do not know their d-lfd trials")
-        return
+        return []
     trials = []
     for e in range(len(episodes["episode_index"])):
         rows = slice(int(episodes["dataset_from_index"][e]), int(episodes["dataset_to_index"][e]))
@@ -263,6 +263,7 @@ def _check_trials(data: dict, episodes: dict, info: dict, result: Validation) ->
                 f"{expected} (LeRobot's dataset tools reset them): lerobot-dvrk reads each episode's split "
                 f"from {SOURCE_TRIAL}"
             )
+    return trials
 
 
 def _split(trial: int) -> str:
@@ -339,8 +340,12 @@ def _check_stats(root: Path, features: dict, result: Validation) -> None:
             )
 
 
-def _check_release_files(root: Path, features: dict, result: Validation) -> None:
-    """The converter's own files: their absence is a note saying what is lost and what remains."""
+PROVENANCE_FILES = (CONVERSION_JSON, "meta/bags.json")
+"""The converters' records of how a dataset was made: of the d-lfd release, of a lab's bags."""
+
+
+def _check_release_files(root: Path, features: dict, has_release_trials: bool, result: Validation) -> None:
+    """The converters' own files: their absence is a note saying what is lost and what remains."""
     calibration = root / CALIBRATION_JSON
     in_features = [k for k in RELEASE_ONLY if k.startswith("observation.calibration.") and k in features]
     if calibration.is_file():
@@ -352,19 +357,20 @@ def _check_release_files(root: Path, features: dict, result: Validation) -> None
         ]
         if incomplete:
             result.problems.append(f"{CALIBRATION_JSON}: no complete calibration for {incomplete}")
-    elif len(in_features) == 3:
+    elif has_release_trials and len(in_features) == 3:
         result.notes.append(
             f"no {CALIBRATION_JSON}: the calibration is still in the observation.calibration.* features "
             "(lerobot_dvrk_conversion.calibration.dataset_calibration rebuilds the file's content from them)"
         )
-    else:
+    elif has_release_trials:
         result.notes.append(
             f"no {CALIBRATION_JSON} and not all observation.calibration.* features: calibration lost"
         )
-    if not (root / CONVERSION_JSON).is_file():
+    if not any((root / name).is_file() for name in PROVENANCE_FILES):
         result.notes.append(
-            f"no {CONVERSION_JSON}: how the dataset was made (converter version, source and commit, codec, "
-            "video start offsets, skipped trials) is not recorded; the data does not depend on it"
+            f"no {' or '.join(PROVENANCE_FILES)}: how the dataset was made (converter version, source, "
+            "codec, and for the release its video start offsets and skipped trials) is not recorded; "
+            "the data does not depend on it"
         )
     if not (root / "README.md").is_file():
         result.notes.append("no dataset card (README.md): `lerobot-dvrk push` uploads LeRobot's generic one")

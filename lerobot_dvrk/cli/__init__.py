@@ -22,6 +22,7 @@ from lerobot_dvrk.core.progress import close_bars, set_quiet
 COMMANDS: dict[str, str] = {
     "synth": "write synthetic trials in the exact raw d-lfd layout",
     "convert": "convert raw d-lfd trials into a LeRobotDataset (v3.0)",
+    "convert-bags": "convert dVRK ROS 1 / ROS 2 bags (.bag, .db3, .mcap) into a LeRobotDataset (v3.0)",
     "validate": "check a converted dataset end to end",
     "push": "push a converted dataset to the Hugging Face Hub",
     "train": "lerobot-train with frames served from a frame cache (decoded once at the policy's size)",
@@ -65,7 +66,7 @@ def _command_module(name: str | None) -> ModuleType:
         raise UsageError(f"no command given: {choose}")
     if name not in COMMANDS:
         raise UsageError(f"unknown command {name!r}: {choose}")
-    return importlib.import_module(f"{__name__}.{name}")
+    return importlib.import_module(f"{__name__}.{name.replace('-', '_')}")
 
 
 def _command_parser(name: str, module: ModuleType) -> CliParser:
@@ -75,7 +76,7 @@ def _command_parser(name: str, module: ModuleType) -> CliParser:
 
 
 def _top_parser() -> CliParser:
-    commands = "\n".join(f"  {name:<10} {help_}" for name, help_ in COMMANDS.items())
+    commands = "\n".join(f"  {name:<12} {help_}" for name, help_ in COMMANDS.items())
     parser = CliParser(
         prog="lerobot-dvrk",
         usage="lerobot-dvrk [--debug] [--quiet] <command> [options]",

@@ -10,10 +10,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from lerobot_dvrk.core.schema import CAMERAS
 import scipy.io
 
+from lerobot_dvrk.core.schema import CAMERAS
 from lerobot_dvrk_conversion.convert import convert_release
 from lerobot_dvrk_conversion.errors import BadTrialsError, RawDataError
 from lerobot_dvrk_conversion.synth import write_synthetic_release

@@ -4,7 +4,9 @@ the same episodes, and the installed LeRobot reads it (one file or rotated over 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 
+import av
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
@@ -15,10 +17,23 @@ from lerobot_dvrk.core.lerobot_compat.datasets import (
     create_recording_dataset,
     finish_recording,
 )
-from lerobot_dvrk.core.schema import CAMERAS, FPS, IMAGE_KEYS, ROBOT_TYPE, TASK, image_key
+from lerobot_dvrk.core.schema import (
+    CAMERAS,
+    FPS,
+    IMAGE_KEYS,
+    ROBOT_TYPE,
+    STATE,
+    TASK,
+    VIDEO_HEIGHT,
+    VIDEO_WIDTH,
+    dataset_features,
+    image_key,
+)
 from lerobot_dvrk_conversion.calibration import read_calibration
 from lerobot_dvrk_conversion.convert import convert_release
+from lerobot_dvrk_conversion.dataset_writer import DatasetSpec, write_dataset
 from lerobot_dvrk_conversion.episode import inspect_trial, synced_episode
+from lerobot_dvrk_conversion.episode_source import EpisodeSource, FrameSource
 from lerobot_dvrk_conversion.raw_layout import TrialFiles, read_start_offsets
 from lerobot_dvrk_conversion.synth import write_synthetic_release
 
@@ -145,3 +160,48 @@ def test_videos_rotate_into_new_files_and_still_load(raw, ours, tmp_path, monkey
         np.testing.assert_array_equal(
             rotated[index][IMAGE_KEYS[3]].numpy(), single[index][IMAGE_KEYS[3]].numpy()
         )
+
+
+@dataclass(frozen=True)
+class ShadedFrames(FrameSource):
+    """n frames of the dataset's size, frame k a flat shade 8 * k + `base`."""
+
+    n: int
+    base: int
+
+    @property
+    def num_frames(self) -> int:
+        return self.n
+
+    def frames(self):
+        for k in range(self.n):
+            rgb = np.full((VIDEO_HEIGHT, VIDEO_WIDTH, 3), self.base + 8 * k, dtype=np.uint8)
+            yield av.VideoFrame.from_ndarray(rgb, format="rgb24")
+
+
+def test_any_episode_source_at_any_rate_and_with_fewer_features(tmp_path):
+    """What a bag gives the writer: two cameras, a few vectors, 30 fps; LeRobot reads it at that rate."""
+    features = {
+        key: ft for key, ft in dataset_features().items() if key in (IMAGE_KEYS[0], IMAGE_KEYS[3], STATE)
+    }
+    episodes = [
+        EpisodeSource(
+            name=f"recording {i}",
+            vectors={STATE: np.tile(np.array([0.1 * i, 0, 0, 0, 0, 0, 1], np.float32), (n, 1))},
+            cameras={CAMERAS[0]: ShadedFrames(n, 20), CAMERAS[3]: ShadedFrames(n, 100)},
+            columns={"origin": f"run-{i}"},
+        )
+        for i, n in enumerate((9, 14))
+    ]
+    spec = DatasetSpec("local/any", features, vcodec="h264", fps=30, robot_type="dvrk")
+    write_dataset(episodes, spec, tmp_path / "ds", tmp_path / "work", workers=2)
+    info = json.loads((tmp_path / "ds" / formats.INFO_PATH).read_text())
+    assert info["fps"] == 30 and info["features"][IMAGE_KEYS[0]]["info"]["video.fps"] == 30
+    assert set(info["features"]) == {*features, *formats.DEFAULT_FEATURES}
+    assert _episodes(tmp_path / "ds")["origin"] == ["run-0", "run-1"]
+    dataset = LeRobotDataset("local/any", root=tmp_path / "ds")
+    item = dataset[9 + 5]  # recording 1, frame 5
+    assert float(item["timestamp"]) == pytest.approx(5 / 30)
+    assert abs(float(item[IMAGE_KEYS[3]].mean()) * 255 - (100 + 8 * 5)) < 2
+    assert abs(float(item[IMAGE_KEYS[0]].mean()) * 255 - (20 + 8 * 5)) < 2
+    np.testing.assert_allclose(item[STATE].numpy()[0], 0.1, rtol=1e-6)

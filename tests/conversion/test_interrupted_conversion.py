@@ -4,7 +4,6 @@ repeated conversions give identical tabular content."""
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import random
 import shutil
@@ -96,7 +95,7 @@ def test_resume_reuses_a_finished_video_only_when_its_inputs_match(synthetic_raw
 
     def job(vcodec: str, extra_rows: int) -> CameraJob:
         fingerprint = {**_fingerprint(files, raw, extra_rows), "vcodec": vcodec}
-        return CameraJob(source, tmp_path / "work" / "p1_left.mp4", vcodec, fingerprint)
+        return CameraJob(source, tmp_path / "work" / "p1_left.mp4", vcodec, 25, fingerprint)
 
     assert not job("h264", 3).is_done()
     encode_camera(job("h264", 3))

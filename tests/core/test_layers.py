@@ -18,6 +18,8 @@ SOURCE_ROOTS = {
     "lerobot_dvrk_conversion": REPO / "conversion" / "lerobot_dvrk_conversion",
     "lerobot_policy_dvrk": REPO / "policies" / "lerobot_policy_dvrk",
     "lerobot_env_dvrk": REPO / "envs" / "lerobot_env_dvrk",
+    "lerobot_robot_dvrk": REPO / "robot" / "lerobot_robot_dvrk",
+    "lerobot_teleoperator_dvrk": REPO / "teleoperator" / "lerobot_teleoperator_dvrk",
 }
 
 LAYERS = {  # layer -> module prefixes, most specific first in `layer_of`
@@ -28,6 +30,8 @@ LAYERS = {  # layer -> module prefixes, most specific first in `layer_of`
     "evaluation": ("lerobot_dvrk.evaluation",),
     "training": ("lerobot_dvrk.training",),
     "env": ("lerobot_env_dvrk",),
+    "robot": ("lerobot_robot_dvrk",),
+    "teleoperator": ("lerobot_teleoperator_dvrk",),
     "cli": ("lerobot_dvrk.cli",),
 }
 
@@ -36,9 +40,11 @@ MAY_IMPORT = {
     "core": {"core", "compat"},
     "conversion": {"core", "compat", "conversion"},
     "policies": {"core", "compat", "policies"},
-    "evaluation": {"core", "compat", "conversion", "policies", "evaluation"},
+    "evaluation": {"core", "compat", "conversion", "policies", "robot", "evaluation"},
     "training": {"core", "compat", "conversion", "policies", "evaluation", "training"},
     "env": {"core", "compat", "evaluation", "env"},
+    "robot": {"core", "compat", "robot"},
+    "teleoperator": {"core", "compat", "robot", "teleoperator"},
     "cli": set(LAYERS),
 }
 
@@ -118,6 +124,26 @@ def test_only_the_compat_layer_imports_lerobot():
         module: _imports_lerobot(path, module)
         for module, path in package_modules()
         if layer_of(module) != "compat" and _imports_lerobot(path, module)
+    }
+    assert offenders == {}
+
+
+ONLY_IMPORTED_UNDER = {"rosbags": "lerobot_dvrk_conversion.bags", "datatrove": "lerobot_dvrk_conversion.bags"}
+"""Third-party packages one part of the source keeps to itself: the bag reader, the distributed engine."""
+
+
+def test_rosbags_and_datatrove_are_imported_by_the_bag_converter_only():
+    offenders = {
+        module: sorted(found)
+        for module, path in package_modules()
+        if (
+            found := {
+                m
+                for m in imported_modules(path, module)
+                if m.split(".")[0] in ONLY_IMPORTED_UNDER
+                and not module.startswith(ONLY_IMPORTED_UNDER[m.split(".")[0]])
+            }
+        )
     }
     assert offenders == {}
 
