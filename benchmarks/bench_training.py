@@ -8,7 +8,8 @@ num_workers 4, the policy's own defaults), on the 4-trial benchmark dataset (or 
   video   `python -m lerobot.scripts.lerobot_train ...` (LeRobot decodes the videos);
   cache   `python -m lerobot_dvrk.training.cached_train ...` (the same run, frames from the frame cache; its
           one-off build is done before timing).
-From lerobot-train's own log: updt_s (forward/backward/optimizer) and data_s (waiting for the batch),
+From lerobot-train's own log: updt_s (forward/backward/optimizer) and data_s (waiting for the batch and
+running the policy's preprocessor on it, which LeRobot 0.7 logs apart as prep_s and is added back here),
 averaged over the second half of the log windows (the first ones include start-up and are served from
 batches the 4 workers prefetched, 2 each, while the model was built); steps/s = 1 / (updt_s + data_s).
 Peak memory is the PSS of the run and its DataLoader workers. Runs are interleaved policy by policy.
@@ -25,7 +26,10 @@ from pathlib import Path
 from fixtures import POLICY_TYPES, bench_dataset, make_policy_setup
 from measure import load, machine, run_process
 
-_LOG = re.compile(r"step:(\d+) .*updt_s:([\d.]+) data_s:([\d.]+)")
+from lerobot_dvrk.core.lerobot_compat.tracking import TRACKER_OFF_ARGS
+
+_LOG = re.compile(r"\bstep:\d+ .*")
+_TIMES = re.compile(r"\b(updt_s|data_s|prep_s):([\d.]+)")
 
 
 def main() -> int:
@@ -45,6 +49,7 @@ def main() -> int:
 
 
 def _run(args, root: Path, work: Path) -> None:
+    from lerobot_dvrk.core.lerobot_compat.runtime import LEROBOT_TRAIN_MODULE
     from lerobot_dvrk.training.frame_cache import ensure_frame_cache
 
     print(f"machine: {machine()}\ndataset: {root}\n{load()}")
@@ -58,7 +63,7 @@ def _run(args, root: Path, work: Path) -> None:
                 ensure_frame_cache(args.repo_id, root, size, cache)
                 command += ["lerobot_dvrk.training.cached_train", "--frame-cache", str(cache)]
             else:
-                command += ["lerobot.scripts.lerobot_train"]
+                command += [LEROBOT_TRAIN_MODULE]
             command += [
                 f"--dataset.repo_id={args.repo_id}",
                 f"--dataset.root={root}",
@@ -68,7 +73,7 @@ def _run(args, root: Path, work: Path) -> None:
                 f"--steps={args.steps}",
                 f"--log_freq={args.log_freq}",
                 "--save_checkpoint=false",
-                "--wandb.enable=false",
+                *TRACKER_OFF_ARGS,
                 f"--output_dir={work / 'runs' / f'{policy}-{path}'}",
                 *args.extra.split(),
             ]
@@ -85,12 +90,16 @@ def _run(args, root: Path, work: Path) -> None:
 
 
 def _rates(log: str) -> dict:
-    windows = [(int(s), float(u), float(d)) for s, u, d in _LOG.findall(log.replace("\r", "\n"))]
+    windows = []  # (updt_s, data_s) of each log window
+    for line in _LOG.findall(log.replace("\r", "\n")):
+        times = {name: float(value) for name, value in _TIMES.findall(line)}
+        if "updt_s" in times and "data_s" in times:  # prep_s: LeRobot 0.7 on
+            windows.append((times["updt_s"], times["data_s"] + times.get("prep_s", 0.0)))
     if len(windows) < 2:
         raise RuntimeError(f"lerobot-train logged {len(windows)} window(s); need --steps >= 2 x --log-freq")
     timed = windows[len(windows) // 2 :]
-    update = sum(u for _, u, _ in timed) / len(timed)
-    data = sum(d for _, _, d in timed) / len(timed)
+    update = sum(u for u, _ in timed) / len(timed)
+    data = sum(d for _, d in timed) / len(timed)
     return {"steps_per_s": 1 / (update + data), "updt_s": update, "data_s": data}
 
 

@@ -35,10 +35,13 @@ print(",".join(str(index[t]) for t in split.train), format_trials(split.test))
 PY
 )
 
+# lerobot-train's tracker off (Weights & Biases before LeRobot 0.7, Trackio from 0.7 on): nothing leaves
+# the machine. One argument a line, none with a space: split on purpose below.
+tracker_off="$($bin/python -m lerobot_dvrk.core.lerobot_compat.tracking)"
 $bin/lerobot-train --policy.type=dvrk_lstm --dataset.repo_id=local/dvrk_quickstart --dataset.root="$out/dataset" \
     --dataset.episodes="[$train_eps]" --policy.push_to_hub=false --policy.device=cpu \
     --steps="${DVRK_STEPS:-50}" --batch_size=8 --policy.image_size=64 --save_freq=1000000 --log_freq=50 \
-    --output_dir="$out/train" --job_name=dvrk_quickstart --wandb.enable=false
+    --output_dir="$out/train" --job_name=dvrk_quickstart $tracker_off
 $bin/lerobot-dvrk evaluate --policy.path "$out/train/checkpoints/last/pretrained_model" \
     --dataset.root "$out/dataset" --episodes "$test_trials" --out "$out/eval"
 echo "results: $out/eval"

@@ -19,7 +19,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import requests
 from huggingface_hub import CommitOperationAdd, CommitOperationDelete, HfApi
 from huggingface_hub.errors import HfHubHTTPError, RevisionNotFoundError
 from huggingface_hub.utils import DEFAULT_IGNORE_PATTERNS, filter_repo_objects
@@ -39,12 +38,15 @@ LICENSE = "apache-2.0"
 IGNORED = ["images/", *DEFAULT_IGNORE_PATTERNS]
 """As LeRobot's own push: never the temporary PNG frames LeRobot encodes videos from."""
 
-try:  # huggingface_hub >= 1.0 talks HTTP through httpx, 0.x through requests
-    import httpx
+try:  # huggingface_hub >= 1.0 talks HTTP through the client it exports: httpx (1.x), httpx2 (2.x)
+    from huggingface_hub.utils import httpx as _http
 
-    NETWORK_ERRORS: tuple[type[Exception], ...] = (requests.RequestException, httpx.HTTPError)
-except ImportError:
+    NETWORK_ERRORS: tuple[type[Exception], ...] = (_http.HTTPError,)
+except ImportError:  # 0.x, through requests
+    import requests
+
     NETWORK_ERRORS = (requests.RequestException,)
+"""What a request that got no answer raises (connection refused or reset, timed out)."""
 
 KEPT_ON_HUB = {".gitattributes"}
 """Remote files a push never deletes (the Hub refuses to)."""

@@ -6,7 +6,11 @@ with gymnasium (see the package docstring for who imports it):
     lerobot-eval --policy.path=<ckpt>/pretrained_model --env.type=dvrk_replay \
         --env.dataset_root=<dataset> --env.episodes=26-30 --eval.n_episodes=5 --eval.batch_size=1
 
-The environment itself lives in `env.py` and is imported only when gym makes it.
+The config is declared the way LeRobot declares its own gym environments (aloha, pusht) in every
+supported release: a gym id and its keyword arguments, which LeRobot < 0.7 makes into a gym vector env
+itself, and (LeRobot 0.7) the simulator settings of LeRobot's gym integration, which runs the same gym
+id in its own vector env and describes it (observations, a 7-d end-effector pose action, the dvrk
+robot). The environment itself lives in `env.py` and is imported only when gym makes it.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from dataclasses import dataclass, field
 
 import gymnasium as gym
 
-from lerobot_dvrk.core.lerobot_compat.envs import EnvConfig
+from lerobot_dvrk.core.lerobot_compat.envs import EnvConfig, gym_sim_settings
 from lerobot_dvrk.core.lerobot_compat.policies import (
     ACTION,
     OBS_ENV_STATE,
@@ -27,6 +31,8 @@ from lerobot_dvrk.core.schema import (
     CAMERAS,
     ENVIRONMENT_STATE_WIDTH,
     FPS,
+    POSE_NAMES,
+    ROBOT_TYPE,
     VIDEO_HEIGHT,
     VIDEO_WIDTH,
     image_key,
@@ -34,7 +40,11 @@ from lerobot_dvrk.core.schema import (
 from lerobot_dvrk.evaluation.metrics import DEFAULT_THRESHOLD_DEG, DEFAULT_THRESHOLD_MM
 
 ENV_TYPE = "dvrk_replay"
-GYM_ID = "lerobot_dvrk/DvrkReplay-v0"
+GYM_ID = "lerobot_env_dvrk/DvrkReplay-v0"
+"""Namespaced by this package: a process that has not imported it (an env worker of LeRobot 0.7) gets
+the id registered by importing the namespace, as gym ids of LeRobot's own env packages are."""
+CONTROL_MODE = "eef_pose"
+"""What an action commands, in LeRobot 0.7's terms: arm 2's pose for t+1."""
 
 if GYM_ID not in gym.registry:
     # No gym wrappers: every trial ends (terminates) on its own last sample, so no TimeLimit is needed
@@ -64,9 +74,11 @@ class DvrkReplayEnvConfig(EnvConfig):
     threshold_mm: float = DEFAULT_THRESHOLD_MM
     threshold_deg: float = DEFAULT_THRESHOLD_DEG
     metrics_path: str | None = None
-    """If set, one JSON line of metrics per finished episode is appended here (lerobot-eval itself
-    keeps only rewards and success in eval_info.json)."""
+    """If set, one JSON line of metrics per finished episode is appended here (lerobot-eval before 0.7
+    keeps only rewards and success in eval_info.json; 0.7 also keeps each episode's `metrics`)."""
     features: dict[str, PolicyFeature] = field(default_factory=dict)
+    """The env's observations and action as lerobot-eval before 0.7 reads them from the config (0.7
+    reads them from the env itself)."""
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
@@ -92,6 +104,16 @@ class DvrkReplayEnvConfig(EnvConfig):
     @property
     def gym_id(self) -> str:
         return GYM_ID
+
+    def sim_settings(self) -> dict:
+        """LeRobot 0.7's simulator settings: this gym id through LeRobot's gym integration, serving every
+        observation vector under its own name (0.7 forwards them all; see env.py)."""
+        if gym_sim_settings is None:
+            raise NotImplementedError(f"LeRobot < 0.7 makes {ENV_TYPE} from its gym_id and gym_kwargs")
+        names = tuple(POSE_NAMES)
+        settings = gym_sim_settings(self, CONTROL_MODE, names, names)
+        settings["kwargs"]["gym_kwargs"] = {**self.gym_kwargs, "pack_environment_state": False}
+        return {**settings, "robot_type": ROBOT_TYPE}
 
     @property
     def gym_kwargs(self) -> dict:

@@ -9,9 +9,17 @@ and for the baselines on the same steps, and `is_success` = the policy beat ever
 constant velocity, repeat last step: the env serves the setpoint they read to every policy) in both
 AvgPE and MaxPE on that trial. Reward is minus the position error in mm.
 
-Observations: `pixels` (the chosen cameras), `agent_pos` (arm 2's pose) and `environment_state`, the
-setpoints and arm 1's pose packed as schema.ENVIRONMENT_STATE says (lerobot-eval forwards no other
-vector; the dvrk policies' preprocessor unpacks it).
+Observations: `pixels` (the chosen cameras), `agent_pos` (arm 2's pose) and the other recorded
+observation vectors. With `pack_environment_state` (what the config asks for under LeRobot < 0.7, whose
+lerobot-eval forwards no other vector) the setpoints and arm 1's pose come packed in one
+`environment_state` as schema.ENVIRONMENT_STATE says (the dvrk policies' preprocessor unpacks it);
+without it (LeRobot 0.7, which forwards every observation of an env) every `observation.<name>` vector of
+the dataset comes under its `<name>` (`arm2.setpoint`, `calibration.pose_arm2`, ...), which reaches the
+policy as `observation.<name>`: the features a policy trained on the dataset reads.
+
+The info of a trial's last step also holds `metrics`: the trial number and, per predictor, the
+episode's metrics as flat `<predictor>/<metric>` numbers (LeRobot 0.7's lerobot-eval records them per
+episode in its eval_info.json).
 """
 
 from __future__ import annotations
@@ -24,7 +32,6 @@ import numpy as np
 
 from lerobot_dvrk.core.schema import (
     ENVIRONMENT_STATE,
-    ENVIRONMENT_STATE_WIDTH,
     FPS,
     STATE,
     TASK,
@@ -38,6 +45,8 @@ from lerobot_dvrk.evaluation.metrics import step_errors, summarize
 from lerobot_dvrk.evaluation.predictions import POLICY
 from lerobot_dvrk.evaluation.replay_data import ReplayDataset, ReplayEpisode
 from lerobot_dvrk.evaluation.report import verdict
+
+OBSERVATION_PREFIX = "observation."
 
 
 class DvrkReplayEnv(gym.Env):
@@ -53,6 +62,7 @@ class DvrkReplayEnv(gym.Env):
         threshold_deg: float = 0.1,
         metrics_path: str | None = None,
         render_mode: str | None = "rgb_array",
+        pack_environment_state: bool = True,
     ):
         self.data = ReplayDataset(dataset_root, repo_id=repo_id)
         self.trials = parse_trials(episodes) if episodes else self.data.test_trials()
@@ -66,17 +76,31 @@ class DvrkReplayEnv(gym.Env):
         self.metrics_path = Path(metrics_path) if metrics_path else None
         self.render_mode = render_mode
         self.task = self.task_description = TASK  # the dataset's task; lerobot-eval passes it to the policy
+        self.vectors = self._served_vectors(pack_environment_state)
         frame = gym.spaces.Box(0, 255, (VIDEO_HEIGHT, VIDEO_WIDTH, 3), dtype=np.uint8)
         self.observation_space = gym.spaces.Dict(
             {
                 "pixels": gym.spaces.Dict({c: frame for c in self.cameras}),
                 "agent_pos": gym.spaces.Box(-np.inf, np.inf, (7,), dtype=np.float32),
-                "environment_state": gym.spaces.Box(-np.inf, np.inf, (ENVIRONMENT_STATE_WIDTH,), np.float32),
+                **{
+                    name: gym.spaces.Box(-np.inf, np.inf, (sum(s for _, s in parts),), np.float32)
+                    for name, parts in self.vectors.items()
+                },
             }
         )
         self.action_space = gym.spaces.Box(-np.inf, np.inf, (7,), dtype=np.float32)
         self._next = 0
         self._episode: ReplayEpisode | None = None
+
+    def _served_vectors(self, packed: bool) -> dict[str, tuple[tuple[str, int], ...]]:
+        """Observation name -> the dataset features it is made of, in order, and their widths."""
+        if packed:
+            return {"environment_state": ENVIRONMENT_STATE}
+        return {
+            key.removeprefix(OBSERVATION_PREFIX): ((key, int(np.prod(ft["shape"]))),)
+            for key, ft in self.data.meta.features.items()
+            if key.startswith(OBSERVATION_PREFIX) and key != STATE and ft["dtype"] == "float32"
+        }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -118,9 +142,12 @@ class DvrkReplayEnv(gym.Env):
         self._last_observation = {
             "pixels": {c: next(it) for c, it in self._frames.items()},
             "agent_pos": self._episode.vectors[STATE][self._t].astype(np.float32),
-            "environment_state": np.concatenate(
-                [self._episode.vectors[key][self._t].reshape(-1) for key, _ in ENVIRONMENT_STATE]
-            ).astype(np.float32),
+            **{
+                name: np.concatenate(
+                    [self._episode.vectors[key][self._t].reshape(-1) for key, _ in parts]
+                ).astype(np.float32)
+                for name, parts in self.vectors.items()
+            },
         }
         return self._last_observation
 
@@ -143,4 +170,8 @@ class DvrkReplayEnv(gym.Env):
             self.metrics_path.parent.mkdir(parents=True, exist_ok=True)
             with self.metrics_path.open("a") as f:
                 f.write(json.dumps({"trial": ep.trial, "metrics": metrics, "verdict": judged["text"]}) + "\n")
-        return {"episode_metrics": metrics, "is_success": bool(judged["beats_all_baselines"])}
+        flat = {f"{name}/{key}": float(value) for name, m in metrics.items() for key, value in m.items()}
+        return {
+            "metrics": {"trial": float(ep.trial), **flat},
+            "is_success": bool(judged["beats_all_baselines"]),
+        }

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot_dvrk.core.lerobot_compat.runtime import LEROBOT_TRAIN_MODULE
+from lerobot_dvrk.core.lerobot_compat.tracking import TRACKER_OFF_ARGS
 from lerobot_dvrk.training.experiments import Preset, Run
 
 CHECKPOINT = Path("checkpoints") / "last" / "pretrained_model"
@@ -98,7 +99,7 @@ def training_job(
         f"--num_workers={preset.num_workers}",
         f"--save_freq={n_steps}",
         f"--log_freq={max(1, n_steps // 10)}",
-        "--wandb.enable=false",
+        *TRACKER_OFF_ARGS,
         *([f"--seed={run.seed}"] if run.seed is not None else []),
     ]
     cache = None if frame_caches is None else Path(frame_caches) / f"{image_size}px"

@@ -1,7 +1,8 @@
 """Pre/post-processors of the four policies, from LeRobot's own steps and one of this package's.
 
 In: rename (none), unpack a gym env's `observation.environment_state` into the setpoint keys (a no-op
-for a robot's or a dataset's observation, which carry those keys themselves), add a batch dimension,
+for a robot's or a dataset's observation, which carry those keys themselves, and for LeRobot 0.7's
+envs), add a batch dimension,
 move to the policy's device, mean/std-normalise the state and the action. The setpoints, arm 1's pose
 and the calibration poses stay in metres: the policy only uses them relative to the state, and the
 calibration is constant over the data set (std 0: normalising would amplify float noise).
@@ -50,9 +51,10 @@ from .configuration_dvrk import (
 class UnpackEnvironmentStateStep(ObservationProcessorStep):
     """Split a packed `observation.environment_state` into the keys of schema.ENVIRONMENT_STATE.
 
-    lerobot-eval forwards a gym env's pixels, `agent_pos` and one `environment_state` vector and
-    nothing else, so the `dvrk_replay` env packs the setpoints there; after this step the policy reads
-    the same keys from an env as from a robot or a dataset. Keys already present are kept.
+    lerobot-eval before LeRobot 0.7 forwards a gym env's pixels, `agent_pos` and one
+    `environment_state` vector and nothing else, so the `dvrk_replay` env packs the setpoints there
+    (0.7 forwards every vector under its own key, and nothing is packed); after this step the policy
+    reads the same keys from an env as from a robot or a dataset. Keys already present are kept.
     """
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:

@@ -7,9 +7,24 @@ import subprocess
 import sys
 from pathlib import Path
 
+from packaging.version import Version
+
+from lerobot_dvrk.core.lerobot_compat import LEROBOT_VERSION
+from lerobot_dvrk.core.lerobot_compat.tracking import tracker_off_args
+
 REPO_ID = "local/dvrk_synthetic"
-TINY = ["--policy.image_size=32", "--batch_size=2", "--num_workers=0", "--log_freq=1", "--wandb.enable=false"]
-"""lerobot-train arguments of the tiny runs: 32 px inputs, batches of 2, no DataLoader workers."""
+
+
+def tiny_args(release: Version | str = LEROBOT_VERSION) -> list[str]:
+    """lerobot-train arguments of the tiny runs, for the lerobot-train of LeRobot `release`: 32 px
+    inputs, batches of 2, no DataLoader workers, no experiment tracker."""
+    return ["--policy.image_size=32", "--batch_size=2", "--num_workers=0", "--log_freq=1"] + list(
+        tracker_off_args(release)
+    )
+
+
+TINY = tiny_args()
+"""`tiny_args` of this venv's lerobot-train."""
 LSTM = ("--policy.type=dvrk_lstm", "--policy.n_obs_steps=2")
 """The dvrk_lstm of the tiny runs: a 2-step window."""
 
@@ -43,13 +58,21 @@ def pretrained(run: Path, step: int) -> Path:
     return folder
 
 
-def train_tiny(root: Path, run: Path, *policy_args: str, steps: int = 2, script: Path | None = None) -> Path:
-    """A tiny lerobot-train run from scratch on the CPU; returns its last checkpoint's pretrained_model."""
+def train_tiny(
+    root: Path,
+    run: Path,
+    *policy_args: str,
+    steps: int = 2,
+    script: Path | None = None,
+    release: Version | str = LEROBOT_VERSION,
+) -> Path:
+    """A tiny lerobot-train run from scratch on the CPU (`script`: another venv's lerobot-train, of LeRobot
+    `release`); returns its last checkpoint's pretrained_model."""
     lerobot_train(
         "--policy.device=cpu",
         *policy_args,
         *dataset_args(root),
-        *TINY,
+        *tiny_args(release),
         f"--steps={steps}",
         f"--output_dir={run}",
         cwd=run.parent,

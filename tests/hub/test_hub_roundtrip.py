@@ -24,17 +24,22 @@ from helpers.hub.load_in_fresh_process import dataset_arrays
 from helpers.hub.olah_mirror import OlahMirror, free_port, olah_cli_or_skip
 from helpers.hub.write_api import GITATTRIBUTES, HubWriteStandIn
 from huggingface_hub import HfApi
+from packaging.version import Version
 
+from lerobot_dvrk.core.lerobot_compat import LEROBOT_VERSION
 from lerobot_dvrk.core.lerobot_compat.datasets import CODEBASE_VERSION, LeRobotDataset
 from lerobot_dvrk_conversion.hub import HubPushError, push_dataset
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.every_release]  # each release's huggingface_hub and loader
 
 HUB_PACKAGE_PARENT = Path(loopback_only.__file__).resolve().parents[2]
 """On the fresh processes' PYTHONPATH, so they import the same `helpers.hub` modules."""
 REPO_ID = "dvrk-tests/needle_insertion"
 UNTAGGED = "dvrk-tests/untagged"
 NEVER_PUSHED = "dvrk-tests/never_pushed"
+UNTAGGED_LOADS_SINCE = Version("0.7")
+"""LeRobot 0.7 loads a repo without any version tag from its main branch (with a warning); earlier
+releases refuse it."""
 
 
 def fresh_env(endpoint: str, home: Path) -> dict[str, str]:
@@ -165,14 +170,22 @@ def test_loading_a_repo_that_was_never_pushed_names_the_repo_and_the_endpoint(ro
     assert f"{round_trip.olah_url}/api/datasets/{NEVER_PUSHED}" in error, error
 
 
-def test_a_push_whose_tag_failed_says_so_and_lerobot_refuses_the_untagged_repo(round_trip):
+def test_a_push_whose_tag_failed_says_so_and_what_lerobot_makes_of_the_untagged_repo(round_trip):
     assert round_trip.untagged_push_error.startswith("tagging commit ")
     assert (
         f"'{UNTAGGED}'" in round_trip.untagged_push_error
         and "run the push again" in round_trip.untagged_push_error
     )
-    error = round_trip.loaded[UNTAGGED].read_text()  # LeRobot 0.4.4: RevisionNotFoundError; 0.6: RuntimeError
-    assert "must be tagged with a codebase version" in error, error
+    loaded = round_trip.loaded[UNTAGGED]
+    if LEROBOT_VERSION < UNTAGGED_LOADS_SINCE:  # LeRobot 0.4.4: RevisionNotFoundError; 0.6: RuntimeError
+        error = loaded.read_text() if loaded.suffix == ".error" else f"loaded: {loaded}"
+        assert "must be tagged with a codebase version" in error, error
+    else:  # the main branch, where the failed push's commit is
+        untagged = arrays(loaded)
+        pushed = arrays(round_trip.loaded[REPO_ID])
+        assert sorted(untagged) == sorted(pushed)
+        for key in untagged.keys() - {"root"}:
+            np.testing.assert_array_equal(untagged[key], pushed[key], err_msg=key)
 
 
 def test_loading_from_a_hub_that_is_down_names_the_endpoint_and_the_repo(tmp_path, monkeypatch):

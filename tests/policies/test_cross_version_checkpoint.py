@@ -1,10 +1,11 @@
-"""A dvrk_lstm checkpoint saved under one supported LeRobot, loaded under the other.
+"""A dvrk_lstm checkpoint saved under one supported LeRobot, loaded under another.
 
-One tiny `lerobot-train` run in each venv (this one's: the lstm_checkpoint fixture; the other's:
-helpers.other_lerobot); each checkpoint is loaded as lerobot-eval loads it and stepped on the same
-frames under both releases (helpers/cross_version.py). LeRobot 0.4.4's checkpoints act the same
-under 0.6.1; 0.6.1's are refused by 0.4.4 (their config.json has `pretrained_revision`, which 0.6
-added), with a CheckpointVersionError that names the field and the releases.
+One tiny `lerobot-train` run in this venv (the lstm_checkpoint fixture) and one in each other venv
+(helpers.other_lerobot: the tests run once per other venv); each checkpoint is loaded as lerobot-eval
+loads it and stepped on the same frames under both releases (helpers/cross_version.py). The older
+release's checkpoint acts the same under the newer; the newer's is refused by the older, with a
+CheckpointVersionError that names each field its config.json has that the older lacks
+(CONFIG_FIELDS_ADDED: `pretrained_revision` from 0.6 on, `dtype` from 0.7 on) and the releases.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers import cross_version
-from helpers.lerobot_cli import LSTM, REPO_ID, TINY, dataset_args, pretrained
+from helpers.lerobot_cli import LSTM, REPO_ID, dataset_args, pretrained, tiny_args
 from helpers.other_lerobot import finish, other_lerobot  # noqa: F401 (fixture)
 from packaging.version import Version
 
@@ -39,7 +40,7 @@ def actions(other_lerobot, synthetic_dataset, tmp_path_factory, request):  # noq
         "--policy.device=cpu",
         *LSTM,
         *dataset_args(synthetic_dataset),
-        *TINY,
+        *tiny_args(other),
         f"--steps={STEPS}",
         f"--output_dir={run}",
         cwd=work,
@@ -92,11 +93,13 @@ def test_the_older_releases_checkpoint_acts_the_same_under_the_newer(actions):
     assert moved > 1e-6  # the actions follow the frames: the comparison is not of constants
 
 
-def test_the_newer_releases_checkpoint_is_refused_by_the_older_naming_both(actions):
+def test_the_newer_releases_checkpoint_is_refused_by_the_older_naming_each_new_field(actions):
     older, newer = _older_newer(actions)
     message = actions[newer, older]
-    assert isinstance(message, str), "a checkpoint of LeRobot 0.6 loaded in 0.4.4: update the docs"
-    release = CONFIG_FIELDS_ADDED["pretrained_revision"]
-    assert Version(older) < Version(release) <= Version(newer)
-    assert "pretrained_revision" in message
-    assert f"saved with LeRobot >= {release}" in message and f"installed LeRobot {older}" in message
+    assert isinstance(message, str), f"a checkpoint of LeRobot {newer} loaded in {older}: update the docs"
+    added = {f: r for f, r in CONFIG_FIELDS_ADDED.items() if Version(older) < Version(r) <= Version(newer)}
+    assert added, f"no config field added between {older} and {newer}: why was it refused? {message}"
+    for field, release in added.items():
+        assert f"{field} (added in LeRobot {release})" in message
+    latest = max(added.values(), key=Version)
+    assert f"saved with LeRobot >= {latest}" in message and f"installed LeRobot {older}" in message

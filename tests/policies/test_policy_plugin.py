@@ -114,6 +114,7 @@ def fresh_process(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.every_release
 def test_lerobot_discovers_every_policy_in_a_fresh_process(fresh_process):
     folder, _ = fresh_process
     found = json.loads((folder / "found.json").read_text())
@@ -132,6 +133,7 @@ def test_lerobot_discovers_every_policy_in_a_fresh_process(fresh_process):
 
 
 @pytest.mark.slow
+@pytest.mark.every_release
 def test_saved_policy_reloads_in_a_fresh_process_with_identical_actions(fresh_process):
     """Through the saved pre/post-processors, step by step with reset(), as an evaluation tool runs it."""
     folder, expected = fresh_process

@@ -19,6 +19,7 @@ from lerobot_dvrk.core.lerobot_compat.runtime import (
     make_policy,
     make_pre_post_processors,
 )
+from lerobot_dvrk.core.lerobot_compat.tracking import TRACKER_OFF_ARGS
 from lerobot_dvrk.core.schema import SETPOINT, STATE
 from lerobot_dvrk.evaluation.baselines import repeat_last_step
 from lerobot_policy_dvrk.configuration_dvrk import DvrkGruConfig
@@ -58,6 +59,7 @@ def test_lerobot_train_lstm_then_fine_tune_from_policy_path(lstm_checkpoint, syn
         *dataset_args(synthetic_dataset),
         "--batch_size=2",
         "--num_workers=0",
+        *TRACKER_OFF_ARGS,
         "--steps=1",
         f"--output_dir={tuned}",
         cwd=tmp_path,

@@ -7,6 +7,7 @@ the two processes train one data-parallel model over gloo.
 
 from __future__ import annotations
 
+import re
 import socket
 import sys
 from pathlib import Path
@@ -17,7 +18,7 @@ from helpers.lerobot_cli import TINY, dataset_args, pretrained, run_script
 
 from lerobot_policy_dvrk.modeling_dvrk import DvrkLstmPolicy
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.every_release]  # each release's lerobot-train and Accelerator
 
 STEPS = 3
 
@@ -45,7 +46,9 @@ def test_accelerate_launch_trains_dvrk_lstm_in_two_cpu_processes(synthetic_datas
         cwd=tmp_path,
         timeout=600,
     )
-    assert "Effective batch size: 2 x 2 = 4" in output  # lerobot-train's Accelerator saw two processes
+    # lerobot-train's Accelerator saw two processes ("2 x 2 = 4"; LeRobot 0.7: "2 x 2 dp workers x 1 grad
+    # accum = 4")
+    assert re.search(r"Effective batch size: 2 x 2 [^=\n]*= 4\b", output), output[-3000:]
     policy = DvrkLstmPolicy.from_pretrained(pretrained(run, STEPS))
     assert all(torch.isfinite(p).all() for p in policy.parameters())
     # Trained: the zero-initialised output layer has moved.

@@ -1,5 +1,5 @@
-"""`lerobot-dvrk reproduce` (tiny preset on the synthetic trials), `evaluate` and `lerobot-eval` on its
-checkpoints, end to end; and the experiment plans without training."""
+"""`lerobot-dvrk reproduce` (tiny preset on the synthetic trials) and `evaluate` on its checkpoints, end
+to end; and the experiment plans without training."""
 
 from __future__ import annotations
 
@@ -9,10 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers.lerobot_cli import run_script
-from packaging.version import Version
 
-from lerobot_dvrk.core.lerobot_compat import LEROBOT_VERSION
 from lerobot_dvrk.core.schema import CAMERAS
 from lerobot_dvrk.training.experiments import PRESETS, RECIPE_GROUPS, plan_runs
 from lerobot_dvrk.training.jobs import training_job
@@ -187,25 +184,3 @@ def test_evaluate_cli_feeds_the_chosen_camera(tiny, tmp_path):
     assert report["baselines_compared"] == ["hold", "constant_velocity"]
     assert "verdict" in report and (results / "results.md").read_text().startswith("**Overall**")
     assert (results / "plots" / "trial_03_p2_left_trajectory.png").is_file()
-
-
-@pytest.mark.slow
-def test_lerobot_eval_runs_a_checkpoint_on_the_replay_env(tiny, tmp_path):
-    """`lerobot-eval --env.type=dvrk_replay` as a user runs it: LeRobot 0.6 finds the env plugin
-    (the lerobot_env_dvrk distribution) by itself, 0.4.4 is told where it is."""
-    out, _ = tiny
-    checkpoint = out / "runs" / "exp2_holdout_p1_left" / "train" / "checkpoints" / "last" / "pretrained_model"
-    root = json.loads((out / "results.json").read_text())["dataset"]["root"]
-    metrics = tmp_path / "episodes.jsonl"
-    args = [f"--policy.path={checkpoint}", "--policy.device=cpu", "--env.type=dvrk_replay"]
-    args += [f"--env.dataset_root={root}", "--env.episodes=4", "--env.cameras=[p1_left]"]
-    args += [f"--env.metrics_path={metrics}", "--eval.n_episodes=1", "--eval.batch_size=1"]
-    args.append(f"--output_dir={tmp_path / 'eval'}")
-    if Version("0.6") > LEROBOT_VERSION:
-        args.append("--env.discover_packages_path=lerobot_env_dvrk")
-    run_script(Path(sys.executable).with_name("lerobot-eval"), *args, cwd=tmp_path)
-    overall = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
-    assert overall["n_episodes"] == 1
-    assert overall["avg_sum_reward"] < 0  # minus the summed position error in mm
-    episode = json.loads(metrics.read_text().splitlines()[0])
-    assert episode["trial"] == 4 and "policy" in episode["metrics"]

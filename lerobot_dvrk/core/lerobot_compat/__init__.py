@@ -1,4 +1,4 @@
-"""The one place that imports LeRobot internals, for every supported LeRobot (>= 0.4.4, < 0.7).
+"""The one place that imports LeRobot internals, for every supported LeRobot (>= 0.4.4, < 0.8).
 
 LeRobot moves names between releases (0.6 split `lerobot.datasets.utils` and `lerobot_dataset` into
 smaller modules, moved video encoding settings into `lerobot.configs.video` and the control utilities
@@ -11,7 +11,9 @@ Split by who needs what, so that importing the policy plugin never loads dataset
 - `policies`: configs, feature types, processor steps and constants (the policy plugin, the env);
 - `datasets`: reading, writing, aggregating and describing LeRobot datasets (the converter);
 - `runtime`: plugin discovery, loading and stepping a trained policy, hooks into `lerobot-train`;
-- `envs`: LeRobot's environment config and factory (the replay env and its tests).
+- `envs`: LeRobot's environment config and factory (the replay env and its tests);
+- `formats` and `tracking`, which import nothing of LeRobot: what the installed release writes on disk
+  (the converters write it themselves), and the lerobot-train arguments that keep its tracker off.
 """
 
 from __future__ import annotations
@@ -23,5 +25,5 @@ from packaging.version import Version
 LEROBOT_VERSION = Version(version("lerobot"))
 """The installed LeRobot release."""
 
-SUPPORTED_RANGE = ">=0.4.4,<0.7"
+SUPPORTED_RANGE = ">=0.4.4,<0.8"
 """The LeRobot releases this package is tested with (pyproject.toml pins the same range)."""

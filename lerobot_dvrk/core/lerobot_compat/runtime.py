@@ -1,7 +1,9 @@
 """Running LeRobot: plugin discovery, policy factories, one deployment step, hooks into lerobot-train.
 
 LeRobot 0.6 moved the control utilities to `lerobot.common` and builds lerobot-train's datasets with
-`make_train_eval_datasets` (0.4.4: `make_dataset`); the rest is the same in every supported release.
+`make_train_eval_datasets` (0.4.4: `make_dataset`); each release adds fields to a saved policy config
+(`CONFIG_FIELDS_ADDED`); the rest is the same in every supported release. The arguments that keep
+lerobot-train off its experiment tracker are in `lerobot_compat.tracking` (known without LeRobot).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import draccus
 import torch
 from draccus.utils import DecodingError
 from lerobot.datasets.factory import resolve_delta_timestamps
@@ -43,6 +46,7 @@ __all__ = [
     "make_policy",
     "make_policy_config",
     "make_pre_post_processors",
+    "parse_train_config",
     "predict_action",
     "register_plugins",
     "resolve_delta_timestamps",
@@ -61,10 +65,12 @@ def register_plugins() -> None:
     register_third_party_plugins()
 
 
-CONFIG_FIELDS_ADDED = {"pretrained_revision": "0.6"}
+CONFIG_FIELDS_ADDED = {"pretrained_revision": "0.6", "dtype": "0.7"}
 """Fields that a LeRobot release of the supported range added to every policy config.json, and which
-release. Its config decoder refuses unknown fields, so a checkpoint saved by that release does not load
-in an earlier one; checkpoints saved by 0.4.4 load in 0.6."""
+release (0.6: the Hub revision it was loaded from; 0.7: the parameters' storage dtype). LeRobot's config
+decoder refuses unknown fields, so a checkpoint saved by that release does not load in an earlier one;
+a checkpoint saved by an earlier release loads in every later one (its processors' files are the same
+in every release of the range)."""
 
 
 class CheckpointVersionError(ValueError):
@@ -84,14 +90,15 @@ def load_pretrained_config(pretrained_path: Path | str, cli_overrides: list[str]
         unknown = _unknown_config_fields(Path(pretrained_path))
         if not unknown:
             raise
-        added = {CONFIG_FIELDS_ADDED[n] for n in unknown if n in CONFIG_FIELDS_ADDED}
+        added = {n: CONFIG_FIELDS_ADDED[n] for n in unknown if n in CONFIG_FIELDS_ADDED}
         if added:
-            release = max(added, key=Version)
+            release = max(added.values(), key=Version)
+            fields = ", ".join(f"{n} (added in LeRobot {added[n]})" if n in added else n for n in unknown)
             message = (
                 f"saved with LeRobot >= {release}, it does not load in the installed LeRobot "
-                f"{LEROBOT_VERSION}: its config.json has {', '.join(unknown)} (added in LeRobot "
-                f"{release}). Load it with LeRobot >= {release}; checkpoints saved with LeRobot "
-                f"{LEROBOT_VERSION} load in both."
+                f"{LEROBOT_VERSION}: its config.json has {fields}. Load it with LeRobot >= {release}; "
+                f"checkpoints saved with LeRobot {LEROBOT_VERSION} load in it and in every later "
+                "supported release."
             )
         else:
             message = (
@@ -135,6 +142,16 @@ def predict_action(observation: dict, policy, preprocessor, postprocessor, task:
     """One deployment step exactly as `lerobot-record` takes it."""
     device = torch.device(policy.config.device)
     return _predict_action(observation, policy, device, preprocessor, postprocessor, False, task, robot_type)
+
+
+def parse_train_config(train_args: list[str]):
+    """lerobot-train's config as its parser reads `train_args` (plugins registered first), before
+    lerobot-train validates it (resolving presets and paths, creating nothing). Raises SystemExit, as
+    lerobot-train exits, on an argument it does not know."""
+    from lerobot.configs.train import TrainPipelineConfig
+
+    register_plugins()
+    return draccus.parse(TrainPipelineConfig, args=train_args)
 
 
 def run_lerobot_train(train_args: list[str], wrap_dataset: DatasetWrapper | None = None) -> None:

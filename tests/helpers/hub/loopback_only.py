@@ -11,15 +11,17 @@ import socket
 from collections.abc import Callable
 
 import huggingface_hub.constants
-import requests
 
 _INET = (socket.AF_INET, socket.AF_INET6)
 
-try:  # what a refused connection raises through huggingface_hub: httpx (>= 1.0) or requests (0.x)
-    import httpx
+try:  # what a refused connection raises through huggingface_hub: its HTTP client's (httpx in 1.x,
+    # httpx2 in 2.x) or requests' (0.x)
+    from huggingface_hub.utils import httpx as _http
 
-    CONNECTION_ERRORS: tuple[type[Exception], ...] = (requests.ConnectionError, httpx.ConnectError)
+    CONNECTION_ERRORS: tuple[type[Exception], ...] = (_http.ConnectError,)
 except ImportError:
+    import requests
+
     CONNECTION_ERRORS = (requests.ConnectionError,)
 
 
