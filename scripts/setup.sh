@@ -7,7 +7,9 @@
 #     LeRobot release can change in these);
 #   - .venv-olah/: olah, the local Hub mirror of the Hub round-trip tests.
 # Each project venv gets this package editable with its dev extra, the env plugin (envs/), and the robot
-# and teleoperator plugins with their ROS 2 wheels (robot/, teleoperator/), its LeRobot pinned exactly.
+# and teleoperator plugins (robot/, teleoperator/), its LeRobot pinned exactly. The ROS 2 wheels (the
+# plugins' `ros` extra) go into the venvs of LeRobot 0.7 and 0.6, where the robot is supported; the
+# LeRobot 0.4.4 venv has none, which tests the package without ROS (its robot tests skip).
 # The venvs install side by side (their downloads overlap), each logging to <venv>.setup.log.
 # Interpreters: $DVRK_PYTHON312 / $DVRK_PYTHON311, else python3.12 / python3.11 on PATH, pyenv's
 # versions, /usr/local/bin, /usr/bin. Under CI (CI=true) a missing interpreter is an error.
@@ -66,11 +68,12 @@ find_python() {
     return 1
 }
 
-# make_venv DIR PYTHON LEROBOT_VERSION EXTRAS: DIR on PYTHON's version with that LeRobot (and those of
-# its extras) and this package.
+# make_venv DIR PYTHON LEROBOT_VERSION EXTRAS ROS: DIR on PYTHON's version with that LeRobot (and those
+# of its extras) and this package, with the ROS 2 wheels if ROS is "ros".
 make_venv() {
-    local dir="$1" python="$2" lerobot="$3" extras="$4"
-    local want have
+    local dir="$1" python="$2" lerobot="$3" extras="$4" ros="$5"
+    local want have plugins=(-e robot -e teleoperator)
+    [ "$ros" = ros ] && plugins=(-e "robot[ros]" -e "teleoperator[ros]")
     want="$("$python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')"
     if [ -x "$dir/bin/python" ]; then
         have="$("$dir/bin/python" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null || echo broken)"
@@ -83,7 +86,7 @@ make_venv() {
     # Skip the installs when neither the pyproject files nor this script changed since the last
     # successful run and the venv still imports this checkout's packages.
     local stamp="$dir/.dvrk-setup" key
-    key="$lerobot[$extras] $(cat pyproject.toml envs/pyproject.toml robot/pyproject.toml teleoperator/pyproject.toml \
+    key="$lerobot[$extras] $ros $(cat pyproject.toml envs/pyproject.toml robot/pyproject.toml teleoperator/pyproject.toml \
         scripts/setup.sh | sha1sum | cut -c1-16) $(pwd)"
     if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$key" ] \
         && "$dir/bin/python" -c "import lerobot_dvrk, lerobot_env_dvrk, lerobot_robot_dvrk, sys; sys.exit(not lerobot_dvrk.__file__.startswith('$(pwd)/'))" 2>/dev/null; then
@@ -94,7 +97,7 @@ make_venv() {
     echo "setup: installing LeRobot $lerobot and this package into $dir (Python $want; log: $dir.setup.log)"
     {
         "$dir/bin/python" -m pip install --quiet --upgrade pip \
-            && "$dir/bin/python" -m pip install --quiet -e ".[dev,distributed]" -e envs -e "robot[ros]" -e "teleoperator[ros]" \
+            && "$dir/bin/python" -m pip install --quiet -e ".[dev,distributed]" -e envs "${plugins[@]}" \
                 "lerobot[$extras]==$lerobot"
     } >"$dir.setup.log" 2>&1 || fail "pip install failed in $dir (the end of $dir.setup.log:
 $(tail -n 20 "$dir.setup.log"))"
@@ -111,24 +114,24 @@ if [ -n "${CI:-}" ]; then
     [ -n "$python311" ] || fail "CI needs Python 3.11 (LeRobot $LEROBOT_PY311): none found"
 fi
 
-# dir|python|lerobot|extras for each venv to make. The viewer (LeRobot's viz extra) is tested in .venv/.
+# dir|python|lerobot|extras|ros for each venv to make. The viewer (LeRobot's viz extra) is tested in .venv/.
 plans=()
 if [ -n "$python312" ]; then
-    plans+=(".venv|$python312|$LEROBOT_CURRENT|training,viz" "$PREVIOUS_VENV|$python312|$LEROBOT_PREVIOUS|training")
-    [ -n "$python311" ] && plans+=("$PY311_VENV|$python311|$LEROBOT_PY311|training") \
+    plans+=(".venv|$python312|$LEROBOT_CURRENT|training,viz|ros" "$PREVIOUS_VENV|$python312|$LEROBOT_PREVIOUS|training|ros")
+    [ -n "$python311" ] && plans+=("$PY311_VENV|$python311|$LEROBOT_PY311|training|no-ros") \
         || echo "warning: no Python 3.11: $PY311_VENV/ (LeRobot $LEROBOT_PY311) not made"
 elif [ -n "$python311" ]; then
     echo "note: no Python 3.12 found: .venv/ gets LeRobot $LEROBOT_PY311 on Python 3.11" \
         "(LeRobot $LEROBOT_CURRENT needs Python 3.12; set DVRK_PYTHON312 to use one)"
-    plans+=(".venv|$python311|$LEROBOT_PY311|training")
+    plans+=(".venv|$python311|$LEROBOT_PY311|training|ros")
 else
     fail "neither Python 3.12 nor Python 3.11 found (set DVRK_PYTHON312 or DVRK_PYTHON311)"
 fi
 
 pids=()
 for plan in "${plans[@]}"; do
-    IFS="|" read -r dir python lerobot extras <<<"$plan"
-    make_venv "$dir" "$python" "$lerobot" "$extras" &
+    IFS="|" read -r dir python lerobot extras ros <<<"$plan"
+    make_venv "$dir" "$python" "$lerobot" "$extras" "$ros" &
     pids+=($!)
 done
 status=0
@@ -138,7 +141,7 @@ for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 bash tests/helpers/hub/setup_olah.sh || fail "olah venv set-up failed"
 made=()
 for plan in "${plans[@]}"; do
-    IFS="|" read -r dir python lerobot extras <<<"$plan"
+    IFS="|" read -r dir python lerobot extras _ <<<"$plan"
     made+=("$dir/: LeRobot $lerobot on Python $("$python" -c 'import platform; print(platform.python_version())')")
 done
 echo "set-up done: $(IFS=";"; echo "${made[*]}" | sed 's/;/; /g')"

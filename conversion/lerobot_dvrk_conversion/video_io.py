@@ -164,6 +164,9 @@ def concatenate(inputs: list[Path], output: Path) -> None:
                 source_stream = source.streams.video[0]
                 if stream is None:
                     stream = out.add_stream_from_template(source_stream, opaque=True)
+                    # the inputs' time base, as LeRobot's files keep it: the muxer's own (1/90000)
+                    # would break LeRobot's concatenation of our files with its recordings'
+                    stream.time_base = source_stream.time_base
                 end = offset
                 for packet in source.demux(source_stream):
                     if packet.dts is None:  # the demuxer's end-of-stream packet

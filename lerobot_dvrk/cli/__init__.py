@@ -28,6 +28,10 @@ COMMANDS: dict[str, str] = {
     "train": "lerobot-train with frames served from a frame cache (decoded once at the policy's size)",
     "evaluate": "score a policy offline on held-out episodes",
     "reproduce": "re-run the paper's four experiments",
+    "sim": "serve a converted trial as a simulated dVRK on ROS 2 (CRTK topics, six cameras)",
+    "import-recording": "rewrite a dvrk robot's LeRobot recording with the converted release's features",
+    "rollout": "lerobot-rollout of a dvrk policy on the dvrk robot (its merged state split for the policy)",
+    "closed-loop": "how far a policy driving the sim drifts from the trial, beside its offline figures",
 }
 
 

@@ -77,8 +77,10 @@ def test_concatenated_videos_keep_every_packet_and_continue_the_clock(tmp_path, 
         parts.append(path)
     joined = tmp_path / "joined.mp4"
     concatenate(parts, joined)
-    with av.open(str(joined)) as container:
+    with av.open(str(joined)) as container, av.open(str(parts[0])) as part:
         times = [float(f.pts * f.time_base) for f in container.decode(video=0)]
+        # the parts' time base, as in LeRobot's files: LeRobot concatenates ours with its own only then
+        assert container.streams.video[0].time_base == part.streams.video[0].time_base == Fraction(1, 12800)
     assert times == pytest.approx([k / FPS for k in range(12)])
     assert probe_video(joined).frames == 12
     frames = list(iter_frames(joined))

@@ -1,0 +1,231 @@
+"""The simulated dVRK on ROS 2: the CRTK topics of PSM1, PSM2 and MTMR and six camera topics, served
+from a converted trial (`sim.simulator`), on the same names a dVRK 2.x console uses.
+
+Published every 10 ms: `/<arm>/measured_cp`, `/<arm>/setpoint_cp` for PSM1, PSM2 and MTMR,
+`/<arm>/measured_js` for the two PSMs; every 40 ms the six frames (`sensor_msgs/Image`, rgb8). Read:
+`/PSM2/servo_cp`; a `servo_cp` to any other arm is logged as a violation and ignored.
+
+Faults to try the robot's watchdog with, as `std_msgs/String` on `/dvrk_sim/fault`:
+`freeze <stream>` (stop publishing it), `zero_stamp <stream>` (stamp 0: CRTK's invalid data),
+`repeat_stamp <stream>` (re-publish with a frozen stamp), `clear`. A stream is named like
+`PSM2/measured_cp` or `camera p1_left`.
+
+`--log FILE` writes one JSON line per event (each goal received, each camera frame, each change of
+state), with `time.monotonic()` times: the benchmark's and the tests' record of what the arm was sent.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+from typing import IO
+
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import String
+
+from lerobot_dvrk.core.schema import JOINT_NAMES
+from lerobot_robot_dvrk.crtk import arm_topic, default_image_topics
+from lerobot_robot_dvrk.ros.messages import POSE_TYPES, image_message, joint_message, pose_message, pose_of
+from lerobot_robot_dvrk.ros.messages import stamp_ns as message_stamp_ns
+from lerobot_robot_dvrk.ros.session import RosSession
+from lerobot_robot_dvrk.ros.topics import IMAGE_QOS_DEPTH, KINEMATICS_QOS_DEPTH, qos
+from lerobot_robot_dvrk.sim.simulator import STATE_RATE_HZ, Simulator
+
+FAULT_TOPIC = "/dvrk_sim/fault"
+IMAGE_SPACING_S = 0.001
+"""Between two camera frames of one tick."""
+FAULTS = ("freeze", "zero_stamp", "repeat_stamp")
+
+
+class SimNode:
+    """Publishes a Simulator's state on ROS at its state rate, from a thread of its own, until `close`."""
+
+    def __init__(
+        self,
+        simulator: Simulator,
+        domain_id: int | None = None,
+        controlled_arm: str = "PSM2",
+        observed_arm: str = "PSM1",
+        master: str = "MTMR",
+        namespace: str = "",
+        pose_message_type: str = "PoseStamped",
+        cameras: bool = True,
+        log_path: Path | None = None,
+    ):
+        self.sim = simulator
+        self.arms = {"controlled": controlled_arm, "observed": observed_arm, "master": master}
+        self.pose_type = pose_message_type
+        self.session = RosSession("dvrk_sim", domain_id)
+        self._lock = threading.Lock()
+        self._publishing = threading.Lock()
+        self._faults: dict[str, tuple[str, int]] = {}
+        self._log: IO[str] | None = log_path.open("a", buffering=1) if log_path else None
+        self.violations = 0
+        self._frame_stamp_ns = 0
+        node = self.session.node
+        kinematics_qos = qos(KINEMATICS_QOS_DEPTH)
+        self._pose_pubs = {}
+        for arm in self.arms.values():
+            for command in ("measured_cp", "setpoint_cp"):
+                name = f"{arm}/{command}"
+                self._pose_pubs[name] = node.create_publisher(
+                    POSE_TYPES[pose_message_type], arm_topic(namespace, arm, command), kinematics_qos
+                )
+        self._joint_pubs = {
+            f"{arm}/measured_js": node.create_publisher(
+                JointState, arm_topic(namespace, arm, "measured_js"), kinematics_qos
+            )
+            for arm in (observed_arm, controlled_arm)
+        }
+        self._image_pubs = {}
+        if cameras:
+            for camera, topic in default_image_topics().items():
+                if camera in simulator.trial.frames:
+                    self._image_pubs[f"camera {camera}"] = (
+                        camera,
+                        node.create_publisher(Image, topic, qos(IMAGE_QOS_DEPTH)),
+                    )
+        self._subscriptions = [
+            node.create_subscription(
+                PoseStamped, arm_topic(namespace, arm, "servo_cp"), self._servo(arm), kinematics_qos
+            )
+            for arm in self.arms.values()
+        ]
+        self._subscriptions.append(node.create_subscription(String, FAULT_TOPIC, self._fault, 10))
+        self._running = True
+        self._thread = threading.Thread(target=self._run, name="dvrk-sim", daemon=True)
+        self._write({"event": "start", "samples": len(simulator.trial), "trial": simulator.trial.trial})
+        self._thread.start()
+
+    @property
+    def domain_id(self) -> int:
+        return self.session.domain_id
+
+    def _servo(self, arm: str):
+        def receive(message: PoseStamped) -> None:
+            now = time.monotonic()
+            received_ns = time.time_ns()
+            pose = pose_of(message)
+            if arm != self.arms["controlled"]:
+                self.violations += 1
+                self._write({"event": "violation", "t": now, "arm": arm, "pose": pose.tolist()})
+                return
+            stamp = message_stamp_ns(message.header)
+            with self._lock:
+                started = self.sim.command(pose, now, stamp)
+                sample = self.sim.timeline.sample
+            if started:
+                self._write({"event": "started", "t": now, "sample": sample})
+            self._write(
+                {
+                    "event": "servo_cp",
+                    "t": now,
+                    "stamp_ns": stamp,
+                    "received_ns": received_ns,
+                    "pose": pose.tolist(),
+                    "sample": sample,
+                }
+            )
+
+        return receive
+
+    def _fault(self, message: String) -> None:
+        words = message.data.split(maxsplit=1)
+        with self._lock:
+            if words and words[0] == "clear":
+                self._faults.clear()
+            elif len(words) == 2 and words[0] in FAULTS:
+                self._faults[words[1]] = (words[0], self.session.now_ns())
+        self._write({"event": "fault", "t": time.monotonic(), "fault": message.data})
+
+    def _run(self) -> None:
+        period = 1.0 / STATE_RATE_HZ
+        next_t = time.monotonic()
+        while self._running:
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            now = time.monotonic()
+            next_t += period
+            if now - next_t > 5 * period:  # far behind (a stalled machine): keep the rate, drop the backlog
+                next_t = now + period
+            # One tick's state goes out whole, MTM first, then the frames: a robot that has a frame has
+            # the MTM pose of its sample (the sim shows a sample a tick after the MTM moved to it).
+            with self._publishing:
+                with self._lock:
+                    shot = self.sim.tick(now)
+                    faults = dict(self._faults)
+                if not self._running:
+                    return
+                self._publish(shot, faults, now)
+
+    def _publish(self, shot, faults, now: float) -> None:
+        now_ns = self.session.now_ns()
+        stamp = {name: self._stamp_with(faults, name, now_ns) for name in self._all_streams()}
+        arms = self.arms
+        poses = {
+            f"{arms['master']}/measured_cp": shot.mtm,
+            f"{arms['master']}/setpoint_cp": shot.mtm,
+            f"{arms['controlled']}/measured_cp": shot.measured2,
+            f"{arms['controlled']}/setpoint_cp": shot.setpoint2,
+            f"{arms['observed']}/measured_cp": shot.measured1,
+            f"{arms['observed']}/setpoint_cp": shot.setpoint1,
+        }
+        for name, pose in poses.items():
+            if stamp[name] is not None:
+                self._pose_pubs[name].publish(pose_message(pose, stamp[name], kind=self.pose_type))
+        for name, joints in (
+            (f"{arms['observed']}/measured_js", shot.joints1),
+            (f"{arms['controlled']}/measured_js", shot.joints2),
+        ):
+            if stamp[name] is not None:
+                self._joint_pubs[name].publish(joint_message(joints, stamp[name], JOINT_NAMES))
+        for event in shot.events:
+            if event != "advanced":
+                self._write({"event": event, "t": now, "sample": shot.sample})
+        if (shot.camera_tick or shot.new_frame) and self._image_pubs:
+            if shot.new_frame:
+                self._frame_stamp_ns = now_ns
+            for name, (camera, publisher) in self._image_pubs.items():
+                frame_stamp = self._frame_stamp_ns if name not in faults else stamp[name]
+                if frame_stamp is not None:
+                    publisher.publish(image_message(self.sim.trial.frames[camera][shot.sample], frame_stamp))
+                    # Six frames sent back to back overrun the loopback transport (the first ones then
+                    # come late, sent again); cameras of their own never send in step like that.
+                    time.sleep(IMAGE_SPACING_S)
+            if shot.new_frame:
+                self._write({"event": "frame", "t": now, "stamp_ns": now_ns, "sample": shot.sample})
+
+    def _stamp_with(self, faults, name: str, now_ns: int) -> int | None:
+        fault = faults.get(name)
+        if fault is None:
+            return now_ns
+        kind, since_ns = fault
+        return None if kind == "freeze" else 0 if kind == "zero_stamp" else since_ns
+
+    def _all_streams(self) -> list[str]:
+        return [*self._pose_pubs, *self._joint_pubs, *self._image_pubs]
+
+    def _write(self, record: dict) -> None:
+        if self._log is not None:
+            self._log.write(json.dumps(record) + "\n")
+
+    def close(self) -> None:
+        self._running = False
+        self._thread.join(timeout=2.0)
+        self._write(
+            {
+                "event": "stop",
+                "t": time.monotonic(),
+                "commands": self.sim.commands,
+                "capped": self.sim.capped,
+                "violations": self.violations,
+                "episodes": self.sim.timeline.episodes_started,
+            }
+        )
+        self.session.close()
+        if self._log is not None:
+            self._log.close()

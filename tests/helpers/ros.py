@@ -1,0 +1,127 @@
+"""ROS 2 for the robot tests: a DDS domain no other run uses, the simulated dVRK in a subprocess.
+
+Every test that crosses processes talks over loopback only (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`)
+on a domain it holds a lock on for its duration (`ros_domain`), so that runs in parallel on one
+machine (three LeRobot venvs, several checkouts) never hear each other. Without the ROS wheels the
+tests skip, saying why.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from lerobot_robot_dvrk.ros import ros_missing
+
+ROS_MISSING = ros_missing()
+requires_ros = pytest.mark.skipif(ROS_MISSING is not None, reason=str(ROS_MISSING))
+
+DOMAINS = range(120, 230)
+"""Domains the tests take: above those a lab uses by hand, below Fast DDS's limit (232)."""
+LOCK_DIR = Path(tempfile.gettempdir()) / "lerobot_dvrk_ros_domains"
+
+
+@contextlib.contextmanager
+def ros_domain() -> Iterator[int]:
+    """A DDS domain locked for this block (a lock file per domain: free ones are taken at random)."""
+    LOCK_DIR.mkdir(exist_ok=True)
+    for domain in random.sample(list(DOMAINS), len(DOMAINS)):
+        handle = open(LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 - held for the block
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        try:
+            yield domain
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+            handle.close()
+        return
+    raise RuntimeError(f"every ROS domain of {DOMAINS} is taken")
+
+
+def ros_env(domain: int) -> dict[str, str]:
+    """The environment of a process on `domain`, over loopback only, with one torch thread."""
+    return {
+        **os.environ,
+        "ROS_DOMAIN_ID": str(domain),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "OMP_NUM_THREADS": "1",
+    }
+
+
+class SimProcess:
+    """`lerobot-dvrk sim` on one converted trial, in a subprocess of this venv's Python."""
+
+    READY = "waiting for the first servo_cp"
+
+    def __init__(self, dataset: Path, episode: int, domain: int, log: Path, *args: str):
+        self.domain = domain
+        self.log = log
+        command = [sys.executable, "-m", "lerobot_dvrk.cli", "sim", "--dataset.root", str(dataset)]
+        command += ["--episode", str(episode), "--domain-id", str(domain), "--log", str(log), *args]
+        self.output = log.with_suffix(".out")
+        self._out = self.output.open("w")
+        self.process = subprocess.Popen(
+            command, stdout=self._out, stderr=subprocess.STDOUT, env=ros_env(domain), text=True
+        )
+
+    def wait_ready(self, timeout_s: float = 120.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.READY in self.output.read_text():
+                return
+            if self.process.poll() is not None:
+                output = self.output.read_text()[-2000:]
+                raise RuntimeError(f"the sim exited ({self.process.returncode}): {output}")
+            time.sleep(0.1)
+        raise TimeoutError(f"the sim did not start in {timeout_s} s: {self.output.read_text()[-2000:]}")
+
+    def events(self, kind: str | None = None) -> list[dict]:
+        """The sim's log so far (one dict per event), of one `kind` if given."""
+        if not self.log.is_file():
+            return []
+        records = [json.loads(line) for line in self.log.read_text().splitlines() if line.strip()]
+        return [r for r in records if kind is None or r["event"] == kind]
+
+    def kill(self) -> None:
+        """The sim gone at once, as a crash or a pulled cable."""
+        self.process.kill()
+        self.process.wait(timeout=10)
+
+    def stop(self) -> str:
+        """Stop it as Ctrl-C does; returns its output."""
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout=10)
+        self._out.close()
+        return self.output.read_text()
+
+
+@contextlib.contextmanager
+def running_sim(dataset: Path, episode: int, folder: Path, *args: str) -> Iterator[SimProcess]:
+    """A sim on a domain of its own, ready for a robot; stopped at the end of the block."""
+    with ros_domain() as domain:
+        sim = SimProcess(dataset, episode, domain, folder / f"sim-{domain}.jsonl", *args)
+        try:
+            sim.wait_ready()
+            yield sim
+        finally:
+            sim.stop()

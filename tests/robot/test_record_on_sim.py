@@ -1,0 +1,222 @@
+"""lerobot-record with the dvrk robot and the dvrk_mtm teleoperator against the simulated dVRK, as a lab
+runs it: the recording gives the trial back, merges with the conversion, trains; Ctrl-C and a sim that
+dies mid-episode stop the arm, and what was recorded before stays valid.
+
+Each run is LeRobot's own console script in a subprocess, the sim in another, on a DDS domain of the
+test's own over loopback. The watchdog's time limits are widened (LIMITS): on a CI machine whose two
+cores also encode six videos, a starved stream is not what these tests are about
+(`test_robot_limits_on_sim.py` and `test_freshness.py` are).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers.conversion_checks import psnr
+from helpers.lerobot_cli import TINY, pretrained
+from helpers.robot_recording import trial_rows
+from helpers.ros import requires_ros, ros_env, running_sim
+
+from lerobot_dvrk.core.schema import CAMERAS, FPS, TASK, image_key
+
+pytestmark = [requires_ros, pytest.mark.slow]
+
+LIMITS = [
+    "--robot.safety.max_data_age_s=0.5",
+    "--robot.safety.max_camera_age_s=0.5",
+    "--robot.safety.action_timeout_periods=10",
+    "--teleop.max_data_age_s=0.5",
+]
+MIN_PSNR_DB = 30.0
+"""The recorded frames against the conversion's: a second h264 encoding of the same frames."""
+ARM2_ATOL_M = 1e-4
+"""Arm 2 follows the streamed commands with the fitted lag, not the recorded sample-by-sample steps."""
+
+
+def script(name: str) -> str:
+    return str(Path(sys.executable).with_name(name))
+
+
+def long_enough_s(n: int) -> float:
+    """An episode time that records the whole trial even at a third of 25 Hz (a starved CI machine):
+    the sim plays in step with the robot, then holds the trial's last sample."""
+    return max(3 * n / FPS, n / FPS + 4)
+
+
+def record_args(root: Path, episodes: int, episode_s: float) -> list[str]:
+    """lerobot-record as docs/robot.md runs it; the videos encoded when each episode is saved (LeRobot's
+    default), which makes the pause between two episodes that the sim rewinds on."""
+    return [
+        script("lerobot-record"),
+        "--robot.type=dvrk",
+        "--teleop.type=dvrk_mtm",
+        *LIMITS,
+        f"--dataset.repo_id=local/{root.name}",
+        f"--dataset.root={root}",
+        f"--dataset.single_task={TASK}",
+        f"--dataset.num_episodes={episodes}",
+        f"--dataset.episode_time_s={episode_s:.2f}",
+        "--dataset.reset_time_s=0",
+        f"--dataset.fps={FPS}",
+        "--dataset.push_to_hub=false",
+        "--dataset.rgb_encoder.vcodec=h264",
+        "--dataset.num_image_writer_threads_per_camera=1",
+        "--play_sounds=false",
+    ]
+
+
+def run(args: list[str], domain: int, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(args, capture_output=True, text=True, timeout=timeout, env=ros_env(domain))
+
+
+def import_recording(recording: Path, out: Path) -> Path:
+    done = subprocess.run(
+        [script("lerobot-dvrk"), "import-recording", str(recording), str(out)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    return out
+
+
+def frames(root: Path, episode: int, camera: str, count: int) -> np.ndarray:
+    from lerobot_robot_dvrk.sim.trial import load_trial
+
+    return load_trial(root, episode=episode, cameras=(camera,)).frames[camera][:count]
+
+
+@pytest.fixture(scope="module")
+def recorded(synthetic_dataset, tmp_path_factory):
+    """Two episodes recorded from the sim serving episode 0 of the synthetic conversion, imported."""
+    base = tmp_path_factory.mktemp("record")
+    n = len(trial_rows(synthetic_dataset, 0)["timestamp"])
+    # rewinds only after a second without commands: a loop's hiccup in the held tail never counts
+    with running_sim(synthetic_dataset, 0, base, "--restart-after", "1.0") as sim:
+        started = time.monotonic()
+        done = run(record_args(base / "recording", 2, long_enough_s(n)), sim.domain)
+        seconds = time.monotonic() - started
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-4000:]
+    print(f"lerobot-record: 2 episodes of {n} samples in {seconds:.1f} s")
+    return import_recording(base / "recording", base / "imported"), n
+
+
+@pytest.mark.parametrize("episode", [0, 1])
+def test_the_recording_gives_the_trial_back(recorded, synthetic_dataset, episode):
+    imported, n = recorded
+    mine, trial = trial_rows(imported, episode), trial_rows(synthetic_dataset, 0)
+    assert len(mine["timestamp"]) > n, "the episode ended before the trial did"
+    np.testing.assert_array_equal(mine["action"][:n], trial["action"])
+    np.testing.assert_array_equal(mine["observation.arm1.pose"][:n], trial["observation.arm1.pose"])
+    np.testing.assert_allclose(mine["observation.state"][:n], trial["observation.state"], atol=ARM2_ATOL_M)
+    valid = mine["observation.setpoint_valid"][:, 0]
+    # nothing commanded before the first frame; after it the robot commands every tick (a stall of the
+    # loop longer than action_timeout_periods reads as a new start, with the setpoints at the poses)
+    assert valid[0] == 0 and valid.mean() > 0.8
+    idle = valid == 0
+    np.testing.assert_array_equal(mine["observation.arm2.setpoint"][idle], mine["observation.state"][idle])
+    # then the sim holds the trial's last sample until the episode's time is up
+    held = mine["action"][n:]
+    np.testing.assert_array_equal(held, np.repeat(trial["action"][-1:], len(held), axis=0))
+    for camera in CAMERAS:
+        got, want = frames(imported, episode, camera, n), frames(synthetic_dataset, 0, camera, n)
+        worst = min(psnr(a, b) for a, b in zip(got, want, strict=True))
+        assert worst >= MIN_PSNR_DB, f"{image_key(camera)}: a frame at {worst:.1f} dB"
+
+
+def test_the_recording_merges_with_the_conversion_and_trains(recorded, synthetic_dataset, tmp_path):
+    imported, _ = recorded
+    merged = tmp_path / "merged"
+    done = subprocess.run(
+        [
+            script("lerobot-edit-dataset"),
+            "--new_repo_id=local/merged",
+            f"--new_root={merged}",
+            "--operation.type=merge",
+            f"--operation.repo_ids=['local/{synthetic_dataset.name}', 'local/{imported.name}']",
+            f"--operation.roots=['{synthetic_dataset}', '{imported}']",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    info = json.loads((merged / "meta" / "info.json").read_text())
+    conversion = json.loads((synthetic_dataset / "meta" / "info.json").read_text())
+    assert info["total_episodes"] == conversion["total_episodes"] + 2
+    run_dir = tmp_path / "train"
+    trained = subprocess.run(
+        [
+            script("lerobot-train"),
+            "--policy.type=dvrk_lstm",
+            "--policy.n_obs_steps=2",
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            "--dataset.repo_id=local/merged",
+            f"--dataset.root={merged}",
+            *[a for a in TINY if not a.startswith("--wandb")],
+            "--steps=2",
+            f"--output_dir={run_dir}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=tmp_path,
+    )
+    assert trained.returncode == 0, trained.stdout[-2000:] + trained.stderr[-3000:]
+    pretrained(run_dir, 2)
+
+
+def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthetic_dataset, tmp_path):
+    """Ctrl-C mid-episode: nothing reaches the arm after the segment under way. Then the sim killed in
+    the second episode of another run: the robot stops and raises, and the first episode is kept."""
+    n = len(trial_rows(synthetic_dataset, 0)["timestamp"])
+    with running_sim(synthetic_dataset, 0, tmp_path) as sim:
+        process = subprocess.Popen(
+            record_args(tmp_path / "interrupted", 1, 30.0),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=ros_env(sim.domain),
+        )
+        deadline = time.monotonic() + 120
+        while len(sim.events("servo_cp")) < 50:
+            assert process.poll() is None and time.monotonic() < deadline, process.stdout.read()[-3000:]
+            time.sleep(0.1)
+        process.send_signal(signal.SIGINT)
+        interrupted_ns = time.time_ns()
+        process.communicate(timeout=120)
+        last_ns = max(e["stamp_ns"] for e in sim.events("servo_cp"))
+        # at most the rest of the segment under way (half a period), plus scheduling
+        after_s = (last_ns - interrupted_ns) / 1e9
+        assert after_s < 0.1, f"a goal {after_s:.3f} s after Ctrl-C"
+
+    with running_sim(synthetic_dataset, 0, tmp_path) as sim:
+        process = subprocess.Popen(
+            record_args(tmp_path / "killed", 2, (n - 0.5) / FPS),  # the docs' episode time
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=ros_env(sim.domain),
+        )
+        deadline = time.monotonic() + 300
+        while len(sim.events("started")) < 2:
+            assert process.poll() is None and time.monotonic() < deadline, process.stdout.read()[-3000:]
+            time.sleep(0.05)
+        time.sleep(0.3)
+        sim.kill()
+        output, _ = process.communicate(timeout=120)
+    assert process.returncode != 0
+    assert "StaleData" in output and "stopped commanding" in output, output[-3000:]
+    imported = import_recording(tmp_path / "killed", tmp_path / "killed_imported")
+    command = [script("lerobot-dvrk"), "validate", str(imported)]
+    validated = subprocess.run(command, capture_output=True, text=True)
+    assert validated.returncode == 0, validated.stdout[-2000:] + validated.stderr[-2000:]
+    rows = trial_rows(imported, 0)
+    assert json.loads((imported / "meta" / "info.json").read_text())["total_episodes"] == 1
+    trial = trial_rows(synthetic_dataset, 0)
+    np.testing.assert_array_equal(rows["action"], trial["action"][: len(rows["action"])])
