@@ -25,10 +25,12 @@ episode in its eval_info.json).
 from __future__ import annotations
 
 import json
+import multiprocessing
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from lerobot_dvrk.core.schema import (
     ENVIRONMENT_STATE,
@@ -64,6 +66,11 @@ class DvrkReplayEnv(gym.Env):
         render_mode: str | None = "rgb_array",
         pack_environment_state: bool = True,
     ):
+        if multiprocessing.parent_process() is not None:
+            # A worker of lerobot-eval's asynchronous envs, forked where the release forks: torch's
+            # thread pool, copied from a parent that used it, hangs on its first parallel op. One thread
+            # runs torch's ops inline (the env's tensors are small).
+            torch.set_num_threads(1)
         self.data = ReplayDataset(dataset_root, repo_id=repo_id)
         self.trials = parse_trials(episodes) if episodes else self.data.test_trials()
         if not self.trials:

@@ -7,6 +7,14 @@ robot connects (`lerobot_robot_dvrk.ros`), so this package imports without the R
 
 from lerobot_robot_dvrk.config_dvrk import DvrkConfig
 from lerobot_robot_dvrk.dvrk import Dvrk
-from lerobot_robot_dvrk.safety import CommandRefused, DvrkSafetyConfig, SafetyError, StaleData
+from lerobot_robot_dvrk.safety import CommandRefused, DvrkSafetyConfig, Interrupted, SafetyError, StaleData
 
-__all__ = ["CommandRefused", "Dvrk", "DvrkConfig", "DvrkSafetyConfig", "SafetyError", "StaleData"]
+__all__ = [
+    "CommandRefused",
+    "Dvrk",
+    "DvrkConfig",
+    "DvrkSafetyConfig",
+    "Interrupted",
+    "SafetyError",
+    "StaleData",
+]

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,8 +47,9 @@ from lerobot_robot_dvrk.features import (
     observed_features,
     robot_keys,
 )
+from lerobot_robot_dvrk.interrupt import on_sigint
 from lerobot_robot_dvrk.poses import nearer_sign
-from lerobot_robot_dvrk.safety import CommandGuard, CommandRefused, SafetyError, StaleData
+from lerobot_robot_dvrk.safety import CommandGuard, CommandRefused, Interrupted, SafetyError, StaleData
 from lerobot_robot_dvrk.servo import ServoStream
 
 logger = logging.getLogger(__name__)
@@ -91,6 +93,7 @@ class Dvrk(Robot):
         }
         self._link = None
         self._stream: ServoStream | None = None
+        self._restore_sigint: Callable[[], None] = lambda: None
         self._guard = CommandGuard(config.safety)
         self._seen: dict[str, int | None] = {}
         """Per camera, the header stamp of the frame the last observation read."""
@@ -174,6 +177,7 @@ class Dvrk(Robot):
             check=self._check_measured,
             stamp_clock=link.session.now_ns,
         )
+        self._restore_sigint = on_sigint(self._stream.interrupt)
         self._guard.forget()
         self._last_observation_t = None
         logger.info("%s connected on ROS domain %d; nothing sent yet", self, link.session.domain_id)
@@ -254,6 +258,7 @@ class Dvrk(Robot):
         link, self._link = self._link, None
         try:
             self._stream.close()
+            self._restore_sigint()
         finally:
             try:
                 for camera in self._lerobot_cameras.values():
@@ -278,6 +283,8 @@ class Dvrk(Robot):
         link.streams[self._roles["measured2"]].fresh(self.config.safety.max_data_age_s)
 
     def _raise_pending_fault(self) -> None:
+        if self._stream.interrupted:
+            raise Interrupted("Ctrl-C (SIGINT): stopped commanding; nothing is sent until reconnected")
         fault = self._stream.fault
         if fault is not None:
             self._stream.clear_fault()

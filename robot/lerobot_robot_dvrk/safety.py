@@ -40,6 +40,10 @@ class StaleData(SafetyError):
     """Data the robot commands from is too old or invalid: it stopped commanding."""
 
 
+class Interrupted(SafetyError):
+    """Ctrl-C (SIGINT) reached the program: the robot stopped commanding at once."""
+
+
 def _default_workspace_min() -> list[float]:
     return [-0.0403, 0.0619, -0.2097]
 

@@ -74,6 +74,7 @@ class ServoStream:
         self._last_goal: np.ndarray | None = None
         self._last_command_t = -np.inf
         self._closed = False
+        self._interrupted = threading.Event()
         self.fault: Exception | None = None
         self.goals_sent = 0
         self.last_send_t: float | None = None
@@ -137,6 +138,15 @@ class ServoStream:
             self._last_goal = None
             self._last_command_t = -np.inf
 
+    def interrupt(self) -> None:
+        """Send nothing more, not even the rest of the segment under way, until `close`. Safe to call
+        from a signal handler: it takes no lock the interrupted thread may hold."""
+        self._interrupted.set()
+
+    @property
+    def interrupted(self) -> bool:
+        return self._interrupted.is_set()
+
     def clear_fault(self) -> None:
         with self._lock:
             self.fault = None
@@ -158,7 +168,7 @@ class ServoStream:
     def _send(self, goal: np.ndarray, now: float) -> None:
         """Check, then publish one goal (the caller holds the send lock, so goals go out in order)."""
         with self._lock:
-            if self._closed:
+            if self._closed or self._interrupted.is_set():
                 return
         try:
             self._check()

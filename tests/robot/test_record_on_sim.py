@@ -172,7 +172,7 @@ def test_the_recording_merges_with_the_conversion_and_trains(recorded, synthetic
 
 
 def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthetic_dataset, tmp_path):
-    """Ctrl-C mid-episode: nothing reaches the arm after the segment under way. Then the sim killed in
+    """Ctrl-C mid-episode: nothing reaches the arm after it. Then the sim killed in
     the second episode of another run: the robot stops and raises, and the first episode is kept."""
     n = len(trial_rows(synthetic_dataset, 0)["timestamp"])
     with running_sim(synthetic_dataset, 0, tmp_path) as sim:
@@ -190,8 +190,8 @@ def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthe
         process.send_signal(signal.SIGINT)
         interrupted_ns = time.time_ns()
         process.communicate(timeout=120)
-        last_ns = max(e["stamp_ns"] for e in sim.events("servo_cp"))
-        # at most the rest of the segment under way (half a period), plus scheduling
+        last_ns = max(e["received_ns"] for e in sim.events("servo_cp"))
+        # the goal on its way when the signal came at most, and the signal's delivery to Python
         after_s = (last_ns - interrupted_ns) / 1e9
         assert after_s < 0.1, f"a goal {after_s:.3f} s after Ctrl-C"
 
