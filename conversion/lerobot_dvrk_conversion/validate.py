@@ -115,7 +115,8 @@ def _read_table(paths: list[Path]) -> dict[str, np.ndarray | list]:
         kind = column.type
         if pa.types.is_list(kind) or pa.types.is_large_list(kind) or pa.types.is_fixed_size_list(kind):
             inner = column.type.value_type
-            if pa.types.is_floating(inner) or pa.types.is_integer(inner):
+            # a column some rows lack (a merge with a dataset that has no such column) stays a list
+            if (pa.types.is_floating(inner) or pa.types.is_integer(inner)) and column.null_count == 0:
                 flat = column.flatten().to_numpy()
                 columns[name] = flat.reshape(len(column), -1) if len(column) else flat.reshape(0, 0)
                 continue
@@ -246,9 +247,19 @@ def _check_trials(data: dict, episodes: dict, info: dict, result: Validation) ->
         trials.append(int(values[0]))
     release = [t for t in trials if t != NOT_A_TRIAL]
     if "trial" in episodes:
-        if [int(t) for t in episodes["trial"]] != trials:
+        # a merge with a dataset whose episodes have no such columns (a recording) leaves them empty there
+        listed = [(e, t) for e, t in enumerate(episodes["trial"]) if t is not None and t == t]
+        if any(int(t) != trials[e] for e, t in listed):
             result.problems.append(f"meta/episodes: the trial column disagrees with {SOURCE_TRIAL}")
-        if "split" in episodes and [str(s) for s in episodes["split"]] != [_split(t) for t in trials]:
+        if len(listed) < len(trials):
+            result.notes.append(
+                f"meta/episodes: {len(trials) - len(listed)} episode(s) without a trial and split (merged "
+                f"from a dataset without those columns): read from {SOURCE_TRIAL}"
+            )
+        splits = episodes.get("split")
+        if splits is not None and any(
+            splits[e] is not None and str(splits[e]) != _split(trials[e]) for e, _ in listed
+        ):
             result.problems.append("meta/episodes: the split column is not the authors' split of the trials")
     elif release:
         result.notes.append(

@@ -148,6 +148,10 @@ def test_the_recording_merges_with_the_conversion_and_trains(recorded, synthetic
     info = json.loads((merged / "meta" / "info.json").read_text())
     conversion = json.loads((synthetic_dataset / "meta" / "info.json").read_text())
     assert info["total_episodes"] == conversion["total_episodes"] + 2
+    command = [script("lerobot-dvrk"), "validate", str(merged)]
+    validated = subprocess.run(command, capture_output=True, text=True)
+    assert validated.returncode == 0, validated.stdout[-2000:] + validated.stderr[-2000:]
+    assert "2 episode(s) without a trial and split" in validated.stderr + validated.stdout
     run_dir = tmp_path / "train"
     trained = subprocess.run(
         [

@@ -97,7 +97,9 @@ def rewrite_recording(recording: Path, out: Path, repo_id: str | None = None) ->
                 columns[key].append(values)
             for key in DEFAULT_COLUMNS:
                 columns[key].append(rows[key])
-            stats = vector_stats({k: v.reshape(n, -1) for k, v in vectors.items()}, features)
+            # every numeric column's stats, LeRobot's index columns too, as its save_episode computes them
+            numeric = {**vectors, **{key: np.asarray(rows[key]) for key in DEFAULT_COLUMNS}}
+            stats = vector_stats({k: v.reshape(n, -1) for k, v in numeric.items()}, writer.features)
             stats.update(_image_stats(episode))
             located = {k: v for k, v in episode.items() if k.startswith("videos/")}
             located.update({"data/chunk_index": 0, "data/file_index": 0})
