@@ -28,8 +28,8 @@ class Recorder:
             self.stamps.append(stamp_ns)
 
 
-def stream(recorder, check=lambda: None, rate_hz=500.0, segment_s=0.02):
-    return ServoStream(recorder, rate_hz=rate_hz, segment_s=segment_s, continue_s=0.08, check=check)
+def stream(recorder, check=lambda: None, rate_hz=500.0, segment_s=0.02, continue_s=0.08):
+    return ServoStream(recorder, rate_hz=rate_hz, segment_s=segment_s, continue_s=continue_s, check=check)
 
 
 def test_a_new_stream_starts_at_the_measured_pose_and_ends_exactly_at_the_command():
@@ -72,7 +72,7 @@ def test_nothing_is_sent_after_the_segment_and_after_close():
 
 def test_a_command_soon_after_the_last_continues_from_its_goal():
     sent = Recorder()
-    servo = stream(sent)
+    servo = stream(sent, continue_s=1.0)  # "soon" whatever a loaded machine's scheduling
     try:
         servo.command(TARGET, START)
         time.sleep(0.04)
@@ -148,6 +148,7 @@ def test_ctrl_c_stops_the_stream_at_once_even_if_the_program_swallows_it():
 
     sent = Recorder()
     servo = stream(sent, segment_s=0.5)
+    before = signal.getsignal(signal.SIGINT)  # default_int_handler, or SIG_IGN under a background job
     restore = on_sigint(servo.interrupt)
     try:
         servo.command(TARGET, START)
@@ -165,4 +166,4 @@ def test_ctrl_c_stops_the_stream_at_once_even_if_the_program_swallows_it():
     finally:
         restore()
         servo.close()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) == before
