@@ -111,3 +111,19 @@ def check_device(device: str | None) -> None:
     available = {"cuda": torch.cuda.is_available, "mps": torch.backends.mps.is_available}
     if kind in available and not available[kind]():
         raise UsageError(f"--device {device}: this machine has no {kind} device; use --device cpu")
+
+
+def output_root(root: Path | None, repo_id: str, overwrite: bool) -> Path:
+    """A conversion's output folder: `root`, else LeRobot's home for `repo_id`; an error when it is a
+    file, or exists and `overwrite` was not given (nothing is replaced unasked)."""
+    if root is None:
+        from lerobot_dvrk.core.lerobot_compat.formats import lerobot_home
+
+        root = lerobot_home() / repo_id
+    if root.is_file():
+        raise UsageError(f"--root {root} is a file: choose a folder")
+    if root.exists() and not overwrite:
+        raise UsageError(
+            f"--root {root} already exists: pass --overwrite to replace it, or choose another --root"
+        )
+    return root

@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from lerobot_dvrk.cli.arguments import existing_dir, existing_file, positive_int, trial_numbers
+from lerobot_dvrk.cli.arguments import existing_dir, existing_file, output_root, positive_int, trial_numbers
 from lerobot_dvrk.cli.errors import UsageError
 from lerobot_dvrk.core.progress import summary
 from lerobot_dvrk.core.trials import format_trials
@@ -56,13 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     started = time.monotonic()
     _check_trials(args.raw_dir, args.trials)
-    root = args.root or _default_root(args.repo_id)
-    if root.is_file():
-        raise UsageError(f"--root {root} is a file: choose a folder")
-    if root.exists() and not args.overwrite:
-        raise UsageError(
-            f"--root {root} already exists: pass --overwrite to replace it, or choose another --root"
-        )
+    root = output_root(args.root, args.repo_id, args.overwrite)
     from lerobot_dvrk.core.lerobot_compat.formats import encoder_options
     from lerobot_dvrk_conversion.convert import convert_release
 
@@ -99,12 +93,6 @@ def run(args: argparse.Namespace) -> int:
 
         push(report.root, args.repo_id)
     return 0
-
-
-def _default_root(repo_id: str) -> Path:
-    from lerobot_dvrk.core.lerobot_compat.formats import lerobot_home
-
-    return lerobot_home() / repo_id
 
 
 def _check_trials(raw_dir: Path, trials: list[int] | None) -> None:

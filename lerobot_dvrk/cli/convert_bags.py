@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from lerobot_dvrk.cli.arguments import existing_dir, existing_file, positive_float, positive_int
+from lerobot_dvrk.cli.arguments import existing_dir, existing_file, output_root, positive_float, positive_int
 from lerobot_dvrk.cli.errors import CliError, UsageError
 from lerobot_dvrk.core.progress import summary
 from lerobot_dvrk.core.schema import CAMERAS, FPS
@@ -93,13 +93,7 @@ def run(args: argparse.Namespace) -> int:
     started = time.monotonic()
     if not args.bags.exists():
         raise UsageError(f"--bags {args.bags}: no such folder or bag")
-    root = args.root or _default_root(args.repo_id)
-    if root.is_file():
-        raise UsageError(f"--root {root} is a file: choose a folder")
-    if root.exists() and not args.overwrite:
-        raise UsageError(
-            f"--root {root} already exists: pass --overwrite to replace it, or choose another --root"
-        )
+    root = output_root(args.root, args.repo_id, args.overwrite)
     settings = _settings(args)
 
     from lerobot_dvrk.core.lerobot_compat.formats import encoder_options
@@ -174,9 +168,3 @@ def _settings(args: argparse.Namespace):
         reference_camera=args.reference_camera,
         resize=args.resize,
     )
-
-
-def _default_root(repo_id: str) -> Path:
-    from lerobot_dvrk.core.lerobot_compat.formats import lerobot_home
-
-    return lerobot_home() / repo_id
