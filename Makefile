@@ -1,6 +1,7 @@
 # The README's commands: `make quickstart` (set up, then convert -> train -> evaluate), `make test`
-# (set up, then lint once and the whole suite on both LeRobot venvs: what CI runs) and `make test-fast`
-# (the suite without the slow end-to-end tests, on .venv/ only). `make setup` alone prepares the venvs.
+# (set up, then lint once and the suites of the three LeRobot venvs side by side: what CI runs) and
+# `make test-fast` (lint, then the suite without the slow end-to-end tests, on .venv/ only). `make setup`
+# alone prepares the venvs.
 RAW ?= $(DVRK_RAW_DIR)
 OUT ?= outputs/quickstart
 
@@ -16,7 +17,7 @@ test: setup
 	bash scripts/test.sh
 
 test-fast: setup
-	.venv/bin/python -m pytest -q -p no:cacheprovider -m "not slow"
+	bash scripts/test.sh --fast
 
 lint:
 	.venv/bin/ruff check . && .venv/bin/ruff format --check .

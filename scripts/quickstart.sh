@@ -38,10 +38,24 @@ PY
 # lerobot-train's tracker off (Weights & Biases before LeRobot 0.7, Trackio from 0.7 on): nothing leaves
 # the machine. One argument a line, none with a space: split on purpose below.
 tracker_off="$($bin/python -m lerobot_dvrk.core.lerobot_compat.tracking)"
-$bin/lerobot-train --policy.type=dvrk_lstm --dataset.repo_id=local/dvrk_quickstart --dataset.root="$out/dataset" \
+# LeRobot's lerobot-train with the frames decoded once into a cache at the policy's input size (a progress
+# bar), so the first step does not wait for video decoders; its DataLoader workers fit the machine's cores.
+$bin/lerobot-dvrk train --frame-cache "$out/frame_cache" -- --policy.type=dvrk_lstm --dataset.repo_id=local/dvrk_quickstart --dataset.root="$out/dataset" \
     --dataset.episodes="[$train_eps]" --policy.push_to_hub=false --policy.device=cpu \
     --steps="${DVRK_STEPS:-50}" --batch_size=8 --policy.image_size=64 --save_freq=1000000 --log_freq=50 \
     --output_dir="$out/train" --job_name=dvrk_quickstart $tracker_off
 $bin/lerobot-dvrk evaluate --policy.path "$out/train/checkpoints/last/pretrained_model" \
     --dataset.root "$out/dataset" --episodes "$test_trials" --out "$out/eval"
-echo "results: $out/eval"
+checkpoint="$out/train/checkpoints/last/pretrained_model"
+cat <<EOF
+
+quickstart done. Outputs in $out/:
+  raw/Data/   the synthetic raw trials (none when DVRK_RAW_DIR is set)
+  dataset/    the LeRobot dataset of trials $trials
+  train/      the dvrk_lstm run; its checkpoint: $checkpoint
+  eval/       the policy beside the baselines on trials $test_trials (results.md, metrics.json, plots/)
+Next:
+  $bin/lerobot-dvrk closed-loop --policy.path $checkpoint --dataset.root $out/dataset --episodes $test_trials
+  $bin/lerobot-dataset-viz --repo-id local/dvrk_quickstart --root $out/dataset --episode-index 0
+  DVRK_RAW_DIR=path/to/d-lfd/Data DVRK_STEPS=2000 make quickstart   # the real trials
+EOF

@@ -14,8 +14,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from pathlib import Path
+
+# LeRobot's own default of DataLoader workers; more than the machine's cores only adds start-up time
+# and torch's "suggested max number of worker" warning.
+LEROBOT_NUM_WORKERS = 4
 
 
 def frame_size(policy_config) -> int:
@@ -44,11 +49,26 @@ def frame_cache_wrapper(cache_dir: Path | None = None, workers: int | None = Non
     return wrap
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity, which a container or `taskset` narrows)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def with_default_workers(train_args: list[str]) -> list[str]:
+    """`train_args` with `--num_workers` set to LeRobot's default capped at the usable cores, unless given.
+
+    Frames come from the cache, so a worker only slices arrays: one per core keeps the main process fed.
+    """
+    if any(word == "--num_workers" or word.startswith("--num_workers=") for word in train_args):
+        return train_args
+    return [*train_args, f"--num_workers={min(LEROBOT_NUM_WORKERS, usable_cores())}"]
+
+
 def train(train_args: list[str], cache_dir: Path | None = None, workers: int | None = None) -> None:
     """Run lerobot-train on `train_args` with every dataset it builds served from the frame cache."""
     from lerobot_dvrk.core.lerobot_compat.runtime import run_lerobot_train
 
-    run_lerobot_train(train_args, frame_cache_wrapper(cache_dir, workers))
+    run_lerobot_train(with_default_workers(train_args), frame_cache_wrapper(cache_dir, workers))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -26,12 +26,13 @@ from lerobot_dvrk_conversion.bags.settings import BagSettings
 pytestmark = [pytest.mark.slow, requires_ros]
 
 POSE = "geometry_msgs/msg/PoseStamped"
+SERVO = "/PSM2/servo_cp"
 RECORDED_CAMERAS = ("p1_left", "p3_right")
 """Two of the six: the recorder (Python callbacks on a two-core machine) keeps up with every message."""
 TOPICS = {
     **{f"/{arm}/{q}": POSE for arm in ("PSM1", "PSM2") for q in ("measured_cp", "setpoint_cp")},
     **{f"/{arm}/measured_js": "sensor_msgs/msg/JointState" for arm in ("PSM1", "PSM2")},
-    "/PSM2/servo_cp": POSE,
+    SERVO: POSE,
     **{f"/{c.split('_')[0]}/{c.split('_')[1]}/image_raw": "sensor_msgs/msg/Image" for c in RECORDED_CAMERAS},
 }
 ANSWER_AFTER_S = 0.015
@@ -52,12 +53,14 @@ class Driver:
         qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
         self.session, self.count, self.sent = session, count, 0
         self.frame_stamp, self.mtm = None, None
-        self.publisher = session.node.create_publisher(PoseStamped, "/PSM2/servo_cp", qos)
+        self.publisher = session.node.create_publisher(PoseStamped, SERVO, qos)
         self._subs = [
             session.node.create_subscription(Image, "/p1/left/image_raw", self._frame, qos),
             session.node.create_subscription(PoseStamped, "/MTMR/measured_cp", self._mtm, qos),
         ]
         self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def start(self) -> None:
         self._thread.start()
 
     def _frame(self, message) -> None:
@@ -97,11 +100,18 @@ def test_a_bag_recorded_from_the_sim_converts_back_to_its_trial(synthetic_datase
         session = RosSession("bag_recorder", domain_id=sim.domain)
         try:
             recorder = TopicRecorder(session, TOPICS)
-            time.sleep(1.0)  # discovery: every subscription matched before the first command
+            # Discovery: every topic the sim publishes matched by the recorder before the first command.
+            _wait_for(lambda: all(recorder.publishers(topic) > 0 for topic in TOPICS if topic != SERVO))
             driver = Driver(session, samples)
+            # The sim and the recorder subscribed to the driver's commands before it sends any.
+            _wait_for(lambda: driver.publisher.get_subscription_count() >= 2)
+            driver.start()
             driver.wait(120)
-            time.sleep(0.3)
             assert driver.sent == samples
+            # Every command in the bag, and the sim's answer to the last one (arm 2 published after it).
+            _wait_for(lambda: recorder.count(SERVO) == samples)
+            answered = recorder.count("/PSM2/measured_cp")
+            _wait_for(lambda: recorder.count("/PSM2/measured_cp") > answered)
             recorder.write_mcap(tmp_path / "bags" / "sim-trial-1")
         finally:
             session.close()
@@ -139,6 +149,14 @@ def test_a_bag_recorded_from_the_sim_converts_back_to_its_trial(synthetic_datase
         mine = _frames(root, key)
         reference = _frames(synthetic_dataset, key)[:samples]
         assert min(psnr(a, reference[k]) for a, k in zip(mine, shown, strict=True)) > 30
+
+
+def _wait_for(condition, timeout_s: float = 120.0) -> None:
+    """Poll `condition` until it holds; the timeout only guards against a hang."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"not reached within {timeout_s} s"
+        time.sleep(0.01)
 
 
 def _trial_sample_of(mine: np.ndarray, trial: np.ndarray, key: str) -> np.ndarray:

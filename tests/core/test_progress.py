@@ -39,11 +39,12 @@ def test_no_bar_off_a_terminal(loud, monkeypatch):
         bar.update(2)
 
 
-def test_summary_line(tmp_path):
+def test_summary_line(tmp_path, monkeypatch):
     (tmp_path / "a.bin").write_bytes(b"x" * 1500)
-    line = summary("converted 2 trials", time.monotonic() - 75, tmp_path)
+    monkeypatch.setattr(time, "monotonic", lambda: 1000.0)  # the clock stands still: any machine's speed
+    line = summary("converted 2 trials", 1000.0 - 75, tmp_path)
     assert line == f"converted 2 trials in 1 min 15 s: {tmp_path} (1.5 kB)"
-    assert summary("done", time.monotonic()).startswith("done in 0.")
+    assert summary("done", 1000.0 - 0.04) == "done in 0.0 s"
 
 
 @pytest.mark.parametrize(

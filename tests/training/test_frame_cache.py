@@ -114,17 +114,23 @@ import sys, time
 from pathlib import Path
 from lerobot_dvrk.training import frame_cache
 
-build = frame_cache._build
+build, build_lock = frame_cache._build, frame_cache._build_lock
+root, cache, ready, go, asked = map(Path, sys.argv[1:])
 
 
-def slow_build(*args):
+def announced_lock(cache_dir):
+    (asked / ready.name).touch()  # this process found no cache and now takes (or waits for) the lock
+    return build_lock(cache_dir)
+
+
+def build_once_both_asked(*args):
     print("building", flush=True)
-    time.sleep(2)  # long enough for the other process to ask for the cache meanwhile
+    while len(list(asked.iterdir())) < 2:  # the other process is waiting for the lock meanwhile
+        time.sleep(0.01)
     build(*args)
 
 
-frame_cache._build = slow_build
-root, cache, ready, go = map(Path, sys.argv[1:])
+frame_cache._build, frame_cache._build_lock = build_once_both_asked, announced_lock
 ready.touch()
 while not go.exists():
     time.sleep(0.01)
@@ -136,11 +142,12 @@ frame_cache.ensure_frame_cache("local/dvrk_synthetic", root, 16, cache, workers=
 def test_processes_asking_at_once_build_the_cache_once(synthetic_dataset, tmp_path):
     """Two processes (the ranks of a multi-process run, runs started together) ask for a missing cache
     at the same moment: one builds it while the other waits, then both use it."""
-    cache, go = tmp_path / "cache", tmp_path / "go"
+    cache, go, asked = tmp_path / "cache", tmp_path / "go", tmp_path / "asked"
+    asked.mkdir()
     args = [str(synthetic_dataset), str(cache)]
     processes = [
         subprocess.Popen(
-            [sys.executable, "-c", RACE, *args, str(tmp_path / f"r{i}"), str(go)],
+            [sys.executable, "-c", RACE, *args, str(tmp_path / f"r{i}"), str(go), str(asked)],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -154,6 +161,7 @@ def test_processes_asking_at_once_build_the_cache_once(synthetic_dataset, tmp_pa
     outputs = [p.communicate(timeout=300) for p in processes]
     for process, (_, stderr) in zip(processes, outputs, strict=True):
         assert process.returncode == 0, stderr[-3000:]
+    assert sorted(path.name for path in asked.iterdir()) == ["r0", "r1"]  # both found it missing
     assert sum(stdout.count("building") for stdout, _ in outputs) == 1
     manifest = json.loads((cache / MANIFEST).read_text())
     for key in manifest["video_keys"]:
