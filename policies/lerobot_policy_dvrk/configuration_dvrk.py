@@ -121,6 +121,25 @@ class DvrkConfig(PreTrainedConfig):
             follow a cosine down to `scheduler_decay_lr` at `scheduler_decay_steps` (LeRobot's cosine
             decay with warm-up; a shorter run is scaled to fit). False: a constant rate, as the paper.
         scheduler_warmup_steps, scheduler_decay_steps, scheduler_decay_lr: that schedule.
+        drift_offset_m: training against drift in closed loop (drift_training.py): the standard
+            deviation, per axis (metres), of how far arm 2's observed position is moved off the
+            recorded path at the first frame of a training window; the label becomes the recorded
+            command seen from there, projected onto the cap (the capped step back toward the path).
+            0 = no offset. Not in the paper.
+        drift_command_noise_m: the standard deviation, per axis (metres), of an error on each setpoint
+            of such a window, which the observed arm then follows by `follow_gain` (as a closed loop
+            whose commands were off would show). 0 = none.
+        drift_prob: the share of training items moved off the path that way.
+        follow_gain: the part of the way to its command arm 2 covers in one period, used to make those
+            windows: the simulated dVRK's follow model fits it per trial (docs/robot.md gives the range
+            over the public trials).
+        setpoint_dropout: the share of training items shown without a setpoint (the measured pose and
+            the flag 0, as at a trial's first frame), so that the next command must come from more than
+            the policy's own last one. Needs `use_setpoint`. Not in the paper.
+        change_weight: weight each training item's loss by 1 + change_weight x how far (step units) its
+            label is from repeating the last commanded step, scaled to a mean of 1 over the batch: the
+            steps where the motion starts or changes, which copying the last step gets wrong, count
+            more. 0 = every item alike. Not in the paper.
     """
 
     normalization_mapping: dict[str, NormalizationMode] = field(
@@ -166,8 +185,31 @@ class DvrkConfig(PreTrainedConfig):
     scheduler_decay_steps: int = 1000
     scheduler_decay_lr: float = 1e-5
 
+    drift_offset_m: float = 0.0
+    drift_command_noise_m: float = 0.0
+    drift_prob: float = 0.0
+    follow_gain: float = 0.6
+    setpoint_dropout: float = 0.0
+    change_weight: float = 0.0
+
     def __post_init__(self) -> None:
         super().__post_init__()
+        for name in ("drift_prob", "setpoint_dropout"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(
+                    f"{name} is a share of the training items, in [0, 1]; got {getattr(self, name)}"
+                )
+        if not 0.0 < self.follow_gain <= 1.0:
+            raise ValueError(
+                f"follow_gain is a part of the way to the command, in (0, 1]; got {self.follow_gain}"
+            )
+        for name in ("drift_offset_m", "drift_command_noise_m", "change_weight"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.setpoint_dropout > 0 and not self.use_setpoint:
+            raise ValueError(
+                "setpoint_dropout hides the setpoint from some items: it needs use_setpoint=true"
+            )
         _check_choice("camera_mode", self.camera_mode, CAMERA_MODES)
         _check_choice("output_mode", self.output_mode, OUTPUT_MODES)
         _check_choice("loss", self.loss, LOSSES)

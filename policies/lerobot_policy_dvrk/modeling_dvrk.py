@@ -31,6 +31,7 @@ from .configuration_dvrk import (
     DvrkRecurrentConfig,
     DvrkRnnConfig,
 )
+from .drift_training import drift_training_batch
 from .kinematics import KinematicWindow, feature_width, last_commanded_step, window_features
 from .networks import KinematicHead, LatentEncoder, PoseHead, RecurrentCore
 from .pose_codec import POSE_DIM, PoseCodec
@@ -148,9 +149,16 @@ class DvrkPolicy(PreTrainedPolicy):
         raise NotImplementedError
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
-        """Training loss over the training cameras' samples, and its parts for logging."""
+        """Training loss over the training cameras' samples, and its parts for logging. While training,
+        the batch first gets the config's training against drift (drift_training: off-path windows,
+        setpoint dropout, change weighting; all off by default at 0)."""
+        target = self.pose.action_to_raw(batch[ACTION])
+        weights = None
+        if self.training:
+            batch, target, weights = drift_training_batch(batch, target, self.config, self.pose)
         views = self.training_views(batch)
-        return self.pose.pose_loss(self._predict_pose(batch, views), self.target_pose(batch, views))
+        sample_weights = None if weights is None else weights[views.source]
+        return self.pose.pose_loss(self._predict_pose(batch, views), target[views.source], sample_weights)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
@@ -165,10 +173,6 @@ class DvrkPolicy(PreTrainedPolicy):
         walk over every sub-module on every control step."""
         if self.training:
             self.eval()
-
-    def target_pose(self, batch: dict[str, Tensor], views: Views) -> Tensor:
-        """The next pose (metres) each sample is trained on."""
-        return self.pose.action_to_raw(batch[ACTION])[views.source]
 
 
 class DvrkCnnPolicy(DvrkPolicy):

@@ -112,16 +112,22 @@ class PoseCodec(nn.Module):
         relative = rotations.multiply(rotations.conjugate(reference[:, None, 3:]), poses[..., 3:])
         return torch.cat([position, rotations.to_rotation_vector(relative) / self.step_scale_rad], dim=-1)
 
-    def pose_loss(self, predicted: Tensor, target: Tensor) -> tuple[Tensor, dict[str, float]]:
-        """Loss between poses in metres, both terms in step units (so that 1 = one typical step)."""
+    def pose_loss(
+        self, predicted: Tensor, target: Tensor, weights: Tensor | None = None
+    ) -> tuple[Tensor, dict[str, float]]:
+        """Loss between poses (S, 7) in metres, both terms in step units (so that 1 = one typical
+        step); `weights` (S,) weight each sample's terms (None: all alike)."""
         position_error = (predicted[..., :3] - target[..., :3]) / self.step_scale_m
         angle_error = rotations.angle_between(predicted[..., 3:], target[..., 3:]) / self.step_scale_rad
         if self.loss == "mse":
-            position_term, rotation_term = position_error.square().mean(), angle_error.square().mean()
+            position, rotation = position_error.square().mean(dim=-1), angle_error.square()
         elif self.loss == "l2":  # the mean Euclidean position error: AvgPE itself, in step units
-            position_term, rotation_term = position_error.norm(dim=-1).mean(), angle_error.mean()
+            position, rotation = position_error.norm(dim=-1), angle_error
         else:
-            position_term, rotation_term = position_error.abs().mean(), angle_error.mean()
+            position, rotation = position_error.abs().mean(dim=-1), angle_error
+        if weights is not None:
+            position, rotation = position * weights, rotation * weights
+        position_term, rotation_term = position.mean(), rotation.mean()
         loss = position_term + self.rotation_loss_weight * rotation_term
         with torch.no_grad():
             position_mm = (predicted[..., :3] - target[..., :3]).norm(dim=-1).mean() * 1e3
