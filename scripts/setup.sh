@@ -114,10 +114,11 @@ if [ -n "${CI:-}" ]; then
     [ -n "$python311" ] || fail "CI needs Python 3.11 (LeRobot $LEROBOT_PY311): none found"
 fi
 
-# dir|python|lerobot|extras|ros for each venv to make. The viewer (LeRobot's viz extra) is tested in .venv/.
+# dir|python|lerobot|extras|ros for each venv to make. The viewer (LeRobot's viz extra) is tested in .venv/;
+# Diffusion Policy needs diffusers: the `diffusion` extra from LeRobot 0.6 on, a core dependency of 0.4.4.
 plans=()
 if [ -n "$python312" ]; then
-    plans+=(".venv|$python312|$LEROBOT_CURRENT|training,viz|ros" "$PREVIOUS_VENV|$python312|$LEROBOT_PREVIOUS|training|ros")
+    plans+=(".venv|$python312|$LEROBOT_CURRENT|training,viz,diffusion|ros" "$PREVIOUS_VENV|$python312|$LEROBOT_PREVIOUS|training,diffusion|ros")
     [ -n "$python311" ] && plans+=("$PY311_VENV|$python311|$LEROBOT_PY311|training|no-ros") \
         || echo "warning: no Python 3.11: $PY311_VENV/ (LeRobot $LEROBOT_PY311) not made"
 elif [ -n "$python311" ]; then

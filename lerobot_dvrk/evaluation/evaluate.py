@@ -18,6 +18,7 @@ import torch
 from lerobot_dvrk.core.lerobot_compat.policies import PreTrainedConfig
 from lerobot_dvrk.core.lerobot_compat.runtime import load_pretrained_policy, register_plugins
 from lerobot_dvrk.core.progress import progress
+from lerobot_dvrk.core.schema import SETPOINT
 from lerobot_dvrk.core.trials import format_trials
 from lerobot_dvrk.evaluation.metrics import DEFAULT_THRESHOLD_DEG, DEFAULT_THRESHOLD_MM
 from lerobot_dvrk.evaluation.plots import write_plots
@@ -33,6 +34,8 @@ from lerobot_dvrk.evaluation.rollout import (
     predict_episode,
     sees_setpoint,
 )
+from lerobot_policy_dvrk.processor_extra_state import ExtraStateStep
+from lerobot_policy_dvrk.processor_relative_actions import bind_chunk_anchor
 
 
 def evaluate_policy(
@@ -46,7 +49,10 @@ def evaluate_policy(
 ) -> tuple[dict, list[EpisodePredictions]]:
     """Roll the policy over every (camera, trial) and score it beside the baselines on the same steps.
 
-    The policy is loaded afresh for each camera, with that camera as its inference view.
+    The policy is loaded afresh for each camera, with that camera as its inference view. A chunking
+    policy (ACT, Diffusion) is stepped as LeRobot steps it: `select_action` serves `n_action_steps`
+    actions of each predicted chunk (or ACT's temporal ensemble), and a relative-action policy's
+    postprocessor keeps the pose a chunk was predicted from until the chunk is served.
     """
     episodes: list[EpisodePredictions] = []
     vector_keys = [
@@ -57,6 +63,7 @@ def evaluate_policy(
             config_class = PreTrainedConfig.get_choice_class(_policy_type(policy_path))
             overrides = camera_overrides(config_class, camera) + ([f"--device={device}"] if device else [])
             policy, preprocessor, postprocessor = load_pretrained_policy(policy_path, overrides)
+            bind_chunk_anchor(policy, preprocessor)
             config = policy.config
             images = inference_image_keys(config)
             feed = build_feed(config, set(data.meta.features), vector_keys, camera)
@@ -65,7 +72,7 @@ def evaluate_policy(
                 bar.set_postfix_str(f"trial {trial}, camera {camera or 'as trained'}")
                 episodes.append(predict_episode(data.load(trial), runner.predict, runner.loss, camera))
                 bar.update()
-    setpoint = sees_setpoint(config)
+    setpoint = sees_setpoint(config) or reads_setpoint_as_extra_state(preprocessor)
     info = {
         "policy": {
             "path": str(policy_path),
@@ -79,6 +86,12 @@ def evaluate_policy(
     }
     report = build_report(episodes, applicable_baselines(setpoint), threshold_mm, threshold_deg, info)
     return report, episodes
+
+
+def reads_setpoint_as_extra_state(preprocessor) -> bool:
+    """Whether a policy's preprocessor hands it arm 2's setpoint inside its extra state vector (ACT,
+    Diffusion: lerobot_policy_dvrk.processor_extra_state), which holds it to the setpoint baselines."""
+    return any(isinstance(s, ExtraStateStep) and SETPOINT in s.keys for s in preprocessor.steps)
 
 
 def _policy_type(policy_path: Path) -> str:

@@ -58,6 +58,8 @@ LEROBOT_TRAIN_MODULE = "lerobot.scripts.lerobot_train"
 
 DatasetWrapper = Callable[[Any, Any], Any]
 """(lerobot-train's config, a dataset it built) -> the dataset to train on instead."""
+ProcessorsWrapper = Callable[[Any, Any, Any], tuple[Any, Any]]
+"""(the policy config, the preprocessor, the postprocessor lerobot-train made) -> the pair to train with."""
 
 
 def register_plugins() -> None:
@@ -154,13 +156,28 @@ def parse_train_config(train_args: list[str]):
     return draccus.parse(TrainPipelineConfig, args=train_args)
 
 
-def run_lerobot_train(train_args: list[str], wrap_dataset: DatasetWrapper | None = None) -> None:
-    """Run lerobot-train's `main` on `train_args`, every dataset it builds passed through `wrap_dataset`.
+def run_lerobot_train(
+    train_args: list[str],
+    wrap_dataset: DatasetWrapper | None = None,
+    wrap_processors: ProcessorsWrapper | None = None,
+) -> None:
+    """Run lerobot-train's `main` on `train_args`, every dataset it builds passed through `wrap_dataset`,
+    the policy's processors through `wrap_processors`.
 
-    The dataset factory is the one hook lerobot-train has; each process of a multi-process
-    (`accelerate launch`) run builds and wraps its own.
+    lerobot-train's dataset and processor factories are its hooks (it saves the processors it trained
+    with in every checkpoint); each process of a multi-process (`accelerate launch`) run builds and
+    wraps its own.
     """
     from lerobot.scripts import lerobot_train
+
+    if wrap_processors is not None:
+        make_both_processors = lerobot_train.make_pre_post_processors
+
+        def make_pre_post_processors(policy_cfg, *args, **kwargs):
+            preprocessor, postprocessor = make_both_processors(policy_cfg, *args, **kwargs)
+            return wrap_processors(policy_cfg, preprocessor, postprocessor)
+
+        lerobot_train.make_pre_post_processors = make_pre_post_processors
 
     if wrap_dataset is not None:
         if hasattr(lerobot_train, "make_train_eval_datasets"):  # LeRobot >= 0.6: (train, eval or None)
