@@ -1,4 +1,5 @@
-"""`--env.type=dvrk_replay` for `lerobot-eval`: a LeRobot EnvConfig that replays held-out trials.
+"""`--env.type=dvrk_replay` and `--env.type=dvrk_sim` for `lerobot-eval`: LeRobot EnvConfigs that replay
+held-out trials, open loop and in closed loop on the simulated dVRK.
 
 Importing this module registers the config with LeRobot's EnvConfig choice registry and the gym id
 with gymnasium (see the package docstring for who imports it):
@@ -10,7 +11,7 @@ The config is declared the way LeRobot declares its own gym environments (aloha,
 supported release: a gym id and its keyword arguments, which LeRobot < 0.7 makes into a gym vector env
 itself, and (LeRobot 0.7) the simulator settings of LeRobot's gym integration, which runs the same gym
 id in its own vector env and describes it (observations, a 7-d end-effector pose action, the dvrk
-robot). The environment itself lives in `env.py` and is imported only when gym makes it.
+robot). The environments live in `env.py` and `sim_env.py` and are imported only when gym makes them.
 """
 
 from __future__ import annotations
@@ -46,16 +47,18 @@ the id registered by importing the namespace, as gym ids of LeRobot's own env pa
 CONTROL_MODE = "eef_pose"
 """What an action commands, in LeRobot 0.7's terms: arm 2's pose for t+1."""
 
-if GYM_ID not in gym.registry:
-    # No gym wrappers: every trial ends (terminates) on its own last sample, so no TimeLimit is needed
-    # (the env states its own `_max_episode_steps`), and lerobot-eval's `hasattr(env.envs[0], "task")`
-    # checks only see attributes of an unwrapped env.
-    gym.register(
-        id=GYM_ID,
-        entry_point="lerobot_env_dvrk.env:DvrkReplayEnv",
-        order_enforce=False,
-        disable_env_checker=True,
-    )
+SIM_ENV_TYPE = "dvrk_sim"
+SIM_GYM_ID = "lerobot_env_dvrk/DvrkSim-v0"
+
+for _gym_id, _entry_point in (
+    (GYM_ID, "lerobot_env_dvrk.env:DvrkReplayEnv"),
+    (SIM_GYM_ID, "lerobot_env_dvrk.sim_env:DvrkSimEnv"),
+):
+    if _gym_id not in gym.registry:
+        # No gym wrappers: every trial ends (terminates) on its own last sample, so no TimeLimit is
+        # needed (the env states its own `_max_episode_steps`), and lerobot-eval's
+        # `hasattr(env.envs[0], "task")` checks only see attributes of an unwrapped env.
+        gym.register(id=_gym_id, entry_point=_entry_point, order_enforce=False, disable_env_checker=True)
 
 
 @EnvConfig.register_subclass(ENV_TYPE)
@@ -109,7 +112,7 @@ class DvrkReplayEnvConfig(EnvConfig):
         """LeRobot 0.7's simulator settings: this gym id through LeRobot's gym integration, serving every
         observation vector under its own name (0.7 forwards them all; see env.py)."""
         if gym_sim_settings is None:
-            raise NotImplementedError(f"LeRobot < 0.7 makes {ENV_TYPE} from its gym_id and gym_kwargs")
+            raise NotImplementedError(f"LeRobot < 0.7 makes {self.type} from its gym_id and gym_kwargs")
         names = tuple(POSE_NAMES)
         settings = gym_sim_settings(self, CONTROL_MODE, names, names)
         settings["kwargs"]["gym_kwargs"] = {**self.gym_kwargs, "pack_environment_state": False}
@@ -118,7 +121,7 @@ class DvrkReplayEnvConfig(EnvConfig):
     @property
     def gym_kwargs(self) -> dict:
         if self.dataset_root is None:
-            raise ValueError("dvrk_replay needs --env.dataset_root=<converted dataset>")
+            raise ValueError(f"{self.type} needs --env.dataset_root=<converted dataset>")
         return {
             "dataset_root": self.dataset_root,
             "repo_id": self.dataset_repo_id,
@@ -128,3 +131,22 @@ class DvrkReplayEnvConfig(EnvConfig):
             "threshold_deg": self.threshold_deg,
             "metrics_path": self.metrics_path,
         }
+
+
+@EnvConfig.register_subclass(SIM_ENV_TYPE)
+@dataclass
+class DvrkSimEnvConfig(DvrkReplayEnvConfig):
+    """Recorded trials in closed loop: arm 2 follows the policy on the simulated dVRK (sim_env.py), through
+    the robot's guard; arm 1 and the cameras replay the trial. The observations are the replay env's."""
+
+    task: str | None = "DvrkSim-v0"
+    baselines: bool = True
+    """Run the closed-loop baselines on each trial too (their figures beside the policy's in `metrics`)."""
+
+    @property
+    def gym_id(self) -> str:
+        return SIM_GYM_ID
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {**super().gym_kwargs, "baselines": self.baselines}

@@ -117,7 +117,11 @@ class DvrkReplayEnv(gym.Env):
         self._frames = {c: self._episode.iter_frames(image_key(c)) for c in self.cameras}
         self._actions = np.zeros((len(self._episode), 7))
         self._t = 0
+        self._begin_episode()
         return self._observation(), {"trial": self._episode.trial}
+
+    def _begin_episode(self) -> None:
+        """Called once the episode is loaded, before its first observation."""
 
     def step(self, action: np.ndarray):
         ep = self._episode
@@ -125,14 +129,7 @@ class DvrkReplayEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         t = self._t
         self._actions[t] = np.asarray(action, dtype=np.float64).reshape(7)
-        errs = step_errors(self._actions[t : t + 1], ep.commands[t : t + 1])
-        info = {
-            "trial": ep.trial,
-            "step": t,
-            "position_error_mm": float(errs.position_mm[0]),
-            "quaternion_distance": float(errs.quaternion_distance[0]),
-            "angle_error_deg": float(errs.angle_deg[0]),
-        }
+        info = {"trial": ep.trial, "step": t, **self._apply(t)}
         self._t += 1
         terminated = self._t == len(ep)
         if terminated:
@@ -140,19 +137,35 @@ class DvrkReplayEnv(gym.Env):
             observation = self._last_observation
         else:
             observation = self._observation()
-        return observation, -info["position_error_mm"], terminated, False, info
+        return observation, self._reward(info), terminated, False, info
+
+    def _apply(self, t: int) -> dict:
+        """What the action of step t does: here it is scored against the recorded command for t+1."""
+        errs = step_errors(self._actions[t : t + 1], self._episode.commands[t : t + 1])
+        return {
+            "position_error_mm": float(errs.position_mm[0]),
+            "quaternion_distance": float(errs.quaternion_distance[0]),
+            "angle_error_deg": float(errs.angle_deg[0]),
+        }
+
+    @staticmethod
+    def _reward(info: dict) -> float:
+        return -info["position_error_mm"]
 
     def render(self) -> np.ndarray:
         return self._last_observation["pixels"][self.cameras[0]]
 
+    def _vectors(self) -> dict[str, np.ndarray]:
+        """The dataset's observation vectors of the current step, by feature name."""
+        return {key: values[self._t] for key, values in self._episode.vectors.items()}
+
     def _observation(self) -> dict:
+        vectors = self._vectors()
         self._last_observation = {
             "pixels": {c: next(it) for c, it in self._frames.items()},
-            "agent_pos": self._episode.vectors[STATE][self._t].astype(np.float32),
+            "agent_pos": vectors[STATE].astype(np.float32),
             **{
-                name: np.concatenate(
-                    [self._episode.vectors[key][self._t].reshape(-1) for key, _ in parts]
-                ).astype(np.float32)
+                name: np.concatenate([vectors[key].reshape(-1) for key, _ in parts]).astype(np.float32)
                 for name, parts in self.vectors.items()
             },
         }

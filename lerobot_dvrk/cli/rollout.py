@@ -4,7 +4,9 @@ robot's merged state split for the dvrk policies.
 lerobot-rollout hands a policy one `observation.state` holding every `*.pos` float of the robot; the
 dvrk policies read arm 2's pose there and the setpoints beside it. This runs lerobot-rollout unchanged
 but for one step put first in the policy's preprocessor (lerobot_dvrk.evaluation.robot_state), which
-splits the robot's vector into the two. Everything after `--` goes to lerobot-rollout as it is.
+splits the robot's vector into the two, and the policy is warmed up before the robot connects
+(robot_state.warm_up), so that its first command meets the robot's late-action limit. Everything after
+`--` goes to lerobot-rollout as it is.
 """
 
 from __future__ import annotations
@@ -25,10 +27,10 @@ def run(args: argparse.Namespace) -> int:
     if not any(a.startswith("--robot.type=") for a in rollout_args):
         raise UsageError("give lerobot-rollout's arguments after --, starting with --robot.type=dvrk")
     from lerobot_dvrk.core.lerobot_compat.robots import run_lerobot_rollout
-    from lerobot_dvrk.evaluation.robot_state import SplitRobotStateStep
+    from lerobot_dvrk.evaluation.robot_state import SplitRobotStateStep, warm_up
 
     try:
-        run_lerobot_rollout(rollout_args, first_steps=[SplitRobotStateStep()])
+        run_lerobot_rollout(rollout_args, first_steps=[SplitRobotStateStep()], before_inference=warm_up)
     except SystemExit as done:
         return int(done.code or 0)
     return 0

@@ -79,17 +79,30 @@ def run_closed_loop(
         refused[t] = outcome.refused is not None
         if outcome.sent is not None:
             sent[t] = outcome.sent
-    recorded_states, recorded_commands = episode.states, episode.commands
-    metrics = trial_metrics(states, commands, recorded_states, recorded_commands, shortened, refused)
+    return scored(episode, states, commands, sent, shortened, refused, controller_s=spent)
+
+
+def scored(
+    episode: ReplayEpisode,
+    states: np.ndarray,
+    commands: np.ndarray,
+    sent: np.ndarray,
+    shortened: np.ndarray,
+    refused: np.ndarray,
+    controller_s: float = 0.0,
+    **extra,
+) -> ClosedLoopResult:
+    """A closed loop's trajectory on `episode` with its metrics (and `extra` figures beside them)."""
+    metrics = trial_metrics(states, commands, episode.states, episode.commands, shortened, refused)
     return ClosedLoopResult(
-        trial=trial,
-        recorded_states=recorded_states,
-        recorded_commands=recorded_commands,
+        trial=episode.trial,
+        recorded_states=episode.states,
+        recorded_commands=episode.commands,
         states=states,
         commands=commands,
         sent=sent,
         shortened=shortened,
         refused=refused,
-        metrics={"trial": trial, **metrics},
-        controller_s=spent,
+        metrics={"trial": episode.trial, **metrics, **extra},
+        controller_s=controller_s,
     )

@@ -1,0 +1,105 @@
+"""`--env.type=dvrk_sim`: recorded trials in closed loop, made and stepped the way lerobot-eval does."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from lerobot_dvrk.core.lerobot_compat.envs import EnvConfig, make_vector_env, policy_observation
+from lerobot_dvrk.core.schema import ARM1_POSE, SETPOINT, SETPOINT_VALID, STATE, image_key
+from lerobot_dvrk.evaluation.closed_loop_controllers import baseline_controller
+from lerobot_dvrk.evaluation.closed_loop_runner import run_closed_loop
+from lerobot_dvrk.evaluation.replay_data import ReplayDataset
+from lerobot_env_dvrk.configuration import SIM_GYM_ID, DvrkSimEnvConfig
+from lerobot_policy_dvrk.processor_dvrk import UnpackEnvironmentStateStep
+
+
+def config(synthetic_dataset, tmp_path, **kwargs) -> DvrkSimEnvConfig:
+    return DvrkSimEnvConfig(
+        dataset_root=str(synthetic_dataset),
+        cameras=["p2_left"],
+        metrics_path=str(tmp_path / "m.jsonl"),
+        **kwargs,
+    )
+
+
+def drive(vec, choose_action, seed):
+    """One episode; each step's action `choose_action(observation, t)` for the observation as a dvrk
+    policy gets it (packed vectors unpacked). Returns the last step's info (LeRobot 0.7's vector env
+    keeps only its `metrics` and `is_success`), the observations, the infos."""
+    observation, _ = vec.reset(seed=[seed])
+    observations, infos = [], []
+    while True:
+        seen = UnpackEnvironmentStateStep().observation(policy_observation(vec, observation))
+        observations.append({k: v[0].numpy().copy() for k, v in seen.items() if hasattr(v, "numpy")})
+        action = choose_action(observations[-1], len(observations) - 1)
+        observation, _, terminated, truncated, info = vec.step(np.asarray(action, np.float32)[None])
+        infos.append(info)
+        if terminated[0] or truncated[0]:
+            assert terminated[0], f"truncated after {len(observations)} steps"
+            return info.get("final_info", info), observations, infos
+
+
+def test_config_is_a_registered_env_choice():
+    assert EnvConfig.get_choice_class("dvrk_sim") is DvrkSimEnvConfig
+    cfg = DvrkSimEnvConfig(dataset_root="x", cameras=["p1_left"])
+    assert cfg.gym_id == SIM_GYM_ID and cfg.gym_kwargs["baselines"] is True
+    assert cfg.features_map["agent_pos"] == "observation.state"
+
+
+def test_the_recorded_commands_give_the_recorded_path_back_and_beat_hold(synthetic_dataset, tmp_path):
+    vec = make_vector_env(config(synthetic_dataset, tmp_path, episodes="2,3"))
+    episode = ReplayDataset(synthetic_dataset).load(3)
+    final, observations, _ = drive(vec, lambda obs, t: episode.commands[t], seed=1001)  # 1001 % 2: trial 3
+    metrics = final["metrics"]
+    assert metrics["trial"][0] == 3 and len(observations) == len(episode)
+    assert metrics["policy/distance_max_mm"][0] < 1e-3  # float32 actions
+    states = np.array([o[STATE] for o in observations])
+    np.testing.assert_allclose(states, episode.vectors[STATE], rtol=0, atol=1e-6)
+    assert metrics["hold/distance_mean_mm"][0] > 0.5 and bool(final["is_success"][0])
+    line = json.loads((tmp_path / "m.jsonl").read_text().splitlines()[0])
+    assert line["trial"] == 3 and line["beats_hold"] is True
+    vec.close()
+
+
+def test_each_step_goes_through_the_robots_guard(synthetic_dataset, tmp_path):
+    """Half a millimetre ahead along x: shortened to the 0.2 mm limit, and what was sent comes back as
+    arm 2's setpoint; arm 1 and the frames replay the trial whatever arm 2 does."""
+    vec = make_vector_env(config(synthetic_dataset, tmp_path, episodes="2", baselines=False))
+    episode = ReplayDataset(synthetic_dataset).load(2)
+    frames = episode.iter_frames(image_key("p2_left"))
+
+    def ahead(obs, t):
+        command = obs[STATE].astype(np.float64)
+        command[0] += 0.5e-3
+        return command
+
+    final, observations, _ = drive(vec, ahead, seed=0)
+    assert observations[0][SETPOINT_VALID][0] == 0.0
+    for t in (1, 2, len(observations) - 1):
+        obs, before = observations[t], observations[t - 1]
+        assert obs[SETPOINT_VALID][0] == 1.0
+        sent = before[STATE][0] + 2e-4
+        assert obs[SETPOINT][0] == pytest.approx(sent, abs=1e-7)
+        np.testing.assert_array_equal(obs[ARM1_POSE], episode.vectors[ARM1_POSE][t])
+    image = observations[1][image_key("p2_left")]
+    next(frames)
+    np.testing.assert_array_equal((image * 255).round().astype(np.uint8).transpose(1, 2, 0), next(frames))
+    assert final["metrics"]["policy/shortened"][0] == len(episode)
+    assert final["metrics"]["policy/refused"][0] == 0
+    assert "hold/distance_mean_mm" not in final["metrics"]
+    vec.close()
+
+
+def test_the_env_is_deterministic_and_agrees_with_the_in_process_loop(synthetic_dataset, tmp_path):
+    vec = make_vector_env(config(synthetic_dataset, tmp_path, episodes="4", baselines=False))
+    runs = [drive(vec, lambda obs, t: obs[STATE], seed=0) for _ in range(2)]
+    first, second = ([o[STATE] for o in run[1]] for run in runs)
+    np.testing.assert_array_equal(np.array(first), np.array(second))
+    hold = run_closed_loop(baseline_controller("hold"), synthetic_dataset, 4).metrics
+    assert runs[0][0]["metrics"]["policy/distance_mean_mm"][0] == pytest.approx(
+        hold["distance_mean_mm"], rel=1e-5
+    )
+    vec.close()
