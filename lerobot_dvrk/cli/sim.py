@@ -123,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         summary(
             f"sim served {name}: {simulator.timeline.episodes_started} episode(s), "
-            f"{simulator.commands} goals ({simulator.capped} beyond the cap), "
+            f"{simulator.commands} goals ({simulator.beyond_cap} beyond the cap), "
             f"{node.violations} servo_cp to other arms",
             started,
             None,

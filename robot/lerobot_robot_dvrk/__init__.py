@@ -7,7 +7,14 @@ robot connects (`lerobot_robot_dvrk.ros`), so this package imports without the R
 
 from lerobot_robot_dvrk.config_dvrk import DvrkConfig
 from lerobot_robot_dvrk.dvrk import Dvrk
-from lerobot_robot_dvrk.safety import CommandRefused, DvrkSafetyConfig, Interrupted, SafetyError, StaleData
+from lerobot_robot_dvrk.safety import (
+    CommandRefused,
+    DvrkSafetyConfig,
+    Interrupted,
+    MeasuredJump,
+    SafetyError,
+    StaleData,
+)
 
 __all__ = [
     "CommandRefused",
@@ -15,6 +22,7 @@ __all__ = [
     "DvrkConfig",
     "DvrkSafetyConfig",
     "Interrupted",
+    "MeasuredJump",
     "SafetyError",
     "StaleData",
 ]

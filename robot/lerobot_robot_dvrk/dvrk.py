@@ -10,13 +10,16 @@ What the robot guarantees, whoever drives it (lerobot-record, -teleoperate, -rep
 
 - connecting sends nothing, and the first goal of any stream is the measured pose;
 - every command is checked against the measured pose (`safety.CommandGuard`): shortened to the
-  per-step limit, refused beyond the refusal line or outside the workspace box;
+  per-step limit, refused beyond the refusal line or outside the workspace box; and every goal streamed
+  toward it is held once more to the per-step limit and the box against the measured pose re-read just
+  before it is sent, a measured pose that jumps beyond the refusal line stopping the stream;
 - data is fresh or the robot stops: a measured pose older than `max_data_age_s` or stamped 0, a camera
   with no new frame within `max_camera_age_s`, an action answering an observation older than
   `action_timeout_periods` periods; the stream itself stops sending the moment the arm's measured
   pose goes stale;
 - a stopped robot raises `SafetyError` naming what went wrong, and sends nothing until the next
-  command, which is checked afresh and starts again at the measured pose;
+  command, which is checked afresh and starts again at the measured pose; any other exception inside
+  `get_observation` or `send_action` stops the stream the same way before it propagates;
 - after `disconnect` (LeRobot's scripts call it on an error and on Ctrl-C) nothing is sent.
 """
 
@@ -195,7 +198,7 @@ class Dvrk(Robot):
             now = time.monotonic()
             limit = self.config.safety.max_data_age_s
             samples = {role: link.streams[name].fresh(limit) for role, name in self._roles.items()}
-        except SafetyError:
+        except BaseException:
             self._stop()
             raise
         stamps.update({role: sample.stamp_ns for role, sample in samples.items()})
@@ -244,7 +247,7 @@ class Dvrk(Robot):
             measured = link.streams[self._roles["measured2"]].fresh(self.config.safety.max_data_age_s).value
             checked = self._guard.check(requested, measured)
             self._stream.command(checked.pose, measured)
-        except SafetyError:
+        except BaseException:
             self._stop()
             raise
         if checked.shortened:
@@ -275,12 +278,14 @@ class Dvrk(Robot):
             raise DeviceNotConnectedError(f"{self} is not connected")
         return self._link
 
-    def _check_measured(self) -> None:
-        """The stream's check before every goal: the controlled arm's measured pose is fresh."""
+    def _check_measured(self, goal: np.ndarray, first: bool) -> np.ndarray:
+        """The stream's check before every goal: the controlled arm's measured pose, read now, is fresh,
+        and the goal is held to the limits against it (`CommandGuard.limit_goal`)."""
         link = self._link
         if link is None:
             raise DeviceNotConnectedError("disconnected")
-        link.streams[self._roles["measured2"]].fresh(self.config.safety.max_data_age_s)
+        measured = link.streams[self._roles["measured2"]].fresh(self.config.safety.max_data_age_s).value
+        return self._guard.limit_goal(goal, measured, first)
 
     def _raise_pending_fault(self) -> None:
         if self._stream.interrupted:

@@ -15,6 +15,12 @@ Each command is a pose target for the next control period. In order:
 
 A refusal raises CommandRefused and the caller sends nothing. The defaults come from the recorded
 trials (docs/robot.md gives the figures and how to change them).
+
+Every goal streamed toward a command is held to the same limits once more, against the measured pose
+newest when it is sent (`CommandGuard.limit_goal`): a goal farther than `max_step_m` (`max_step_deg`)
+from it is clamped to the limit along the line to the goal, one outside the box stops the stream, and a
+measured pose that jumped by more than the refusal line since the previous goal stops it too
+(MeasuredJump): the arm was bumped, or its controller faulted.
 """
 
 from __future__ import annotations
@@ -42,6 +48,14 @@ class StaleData(SafetyError):
 
 class Interrupted(SafetyError):
     """Ctrl-C (SIGINT) reached the program: the robot stopped commanding at once."""
+
+
+class MeasuredJump(SafetyError):
+    """The measured pose moved farther than the refusal line between two goals: the stream stopped."""
+
+
+GOAL_MARGIN = 1e-9
+"""A clamped goal lies this fraction inside its limit, so that rounding never puts it past the limit."""
 
 
 def _default_workspace_min() -> list[float]:
@@ -126,10 +140,13 @@ class CommandGuard:
         self.low = np.asarray(config.workspace_min, dtype=np.float64)
         self.high = np.asarray(config.workspace_max, dtype=np.float64)
         self.last_quaternion: np.ndarray | None = None
+        self.last_measured: np.ndarray | None = None
+        """The measured pose the previous goal of the stream was held to (None: no stream under way)."""
 
     def forget(self) -> None:
-        """Start the sign continuity afresh (after the robot stopped commanding)."""
+        """Start the sign continuity and the jump reference afresh (after the robot stopped commanding)."""
         self.last_quaternion = None
+        self.last_measured = None
 
     def check(self, requested, measured) -> CheckedCommand:
         """The pose to send for `requested`, given the arm's `measured` pose; CommandRefused if none."""
@@ -175,6 +192,42 @@ class CommandGuard:
         return CheckedCommand(
             target, shortened, min(step_m, self.config.max_step_m), min(step_deg, self.config.max_step_deg)
         )
+
+    def limit_goal(self, goal, measured, first: bool = False) -> np.ndarray:
+        """The goal that may be sent now for `goal` (a pose on the segment toward a checked command), held
+        to the per-step limits against `measured`, the newest measured pose: farther than `max_step_m`
+        (`max_step_deg`) it is clamped to the limit along the line from `measured`; a unit quaternion
+        whatever the input. CommandRefused outside the box; MeasuredJump when `measured` moved beyond the
+        refusal line since the previous goal (`first`: the first goal of a stream, no previous one)."""
+        goal = as_pose(goal)
+        measured = as_pose(measured)
+        if not (np.all(np.isfinite(goal)) and np.all(np.isfinite(measured))):
+            raise CommandRefused(f"goal {goal.tolist()} or measured pose {measured.tolist()} not finite")
+        goal[3:] /= np.linalg.norm(goal[3:])
+        measured_q = nearer_sign(measured[3:] / np.linalg.norm(measured[3:]), goal[3:])
+        previous = None if first else self.last_measured
+        self.last_measured = None
+        if previous is not None:
+            moved_m = float(np.linalg.norm(measured[:3] - previous[:3]))
+            previous_q = previous[3:] / np.linalg.norm(previous[3:])
+            turned_deg = float(np.degrees(rotation_angle(measured_q, previous_q)))
+            if moved_m > self.config.refuse_step_m or turned_deg > self.config.refuse_step_deg:
+                raise MeasuredJump(
+                    f"the measured pose jumped {moved_m * MM_PER_M:.3f} mm and {turned_deg:.2f} deg between "
+                    f"two goals (refused above {self.config.refuse_step_m * MM_PER_M:g} mm, "
+                    f"{self.config.refuse_step_deg:g} deg): stopped commanding"
+                )
+        step_m = float(np.linalg.norm(goal[:3] - measured[:3]))
+        limit_m = self.config.max_step_m * (1.0 - GOAL_MARGIN)
+        if step_m > limit_m:
+            goal[:3] = measured[:3] + (goal[:3] - measured[:3]) * (limit_m / step_m)
+        step_deg = float(np.degrees(rotation_angle(goal[3:], measured_q)))
+        limit_deg = self.config.max_step_deg * (1.0 - GOAL_MARGIN)
+        if step_deg > limit_deg:
+            goal[3:] = nearer_sign(slerp(measured_q, goal[3:], limit_deg / step_deg), goal[3:])
+        self.check_inside("goal", goal[:3])
+        self.last_measured = measured
+        return goal
 
     def check_inside(self, what: str, position: np.ndarray) -> None:
         """CommandRefused unless `position` (m) lies in the workspace box."""

@@ -3,8 +3,11 @@ commands.
 
 Each `get_action` maps the MTM's latest `measured_cp` to the follower's pose for the next period (the
 dvrk robot's action keys), or raises `StaleData` when the MTM pose is stale or stamped 0. While the
-clutch is pressed the last command holds; the relative mapping re-anchors on release. The dVRK console's
-own teleoperation of the follower must be off: the dvrk robot is what commands it (docs/robot.md).
+clutch is pressed the command is the follower's own measured pose (the arm holds where it is, whatever
+was asked before); the relative mapping re-anchors on release, so releasing moves nothing. The clutch
+is an event topic (the console publishes it on press and release): a message stamped 0 is refused,
+there is no age limit. The dVRK console's own teleoperation of the follower must be off: the dvrk
+robot is what commands it (docs/robot.md).
 """
 
 from __future__ import annotations
@@ -36,7 +39,6 @@ class DvrkMtm(Teleoperator):
         self.config = config
         self._link = None
         self._mapping = MtmMapping(config.mapping, config.scale, config.registration)
-        self._held: np.ndarray | None = None
         self._clutched = False
 
     @property
@@ -88,7 +90,6 @@ class DvrkMtm(Teleoperator):
             )
         self._link = link
         self._mapping.release()
-        self._held = None
         logger.info("%s connected (%s mapping)", self, config.mapping)
 
     def get_action(self) -> dict[str, Any]:
@@ -98,16 +99,12 @@ class DvrkMtm(Teleoperator):
         mtm = streams[self._link.master].fresh(self.config.max_data_age_s).value
         if self._clutch_pressed():
             self._clutched = True
-            if self._held is None:
-                raise StaleData("the MTM clutch is pressed before any command: nothing to hold")
-            return action_dict(self._held)
+            return action_dict(self._follower())
         if self._clutched or not self._mapping.engaged:
             self._clutched = False
             if self.config.mapping == "relative":
-                follower = streams[self._link.follower].fresh(self.config.max_data_age_s).value
-                self._mapping.engage(mtm, follower)
-        self._held = self._mapping(mtm)
-        return action_dict(self._held)
+                self._mapping.engage(mtm, self._follower())
+        return action_dict(self._mapping(mtm))
 
     def send_feedback(self, feedback: dict[str, Any]) -> None:
         """The MTM takes no feedback from here."""
@@ -118,8 +115,16 @@ class DvrkMtm(Teleoperator):
         link, self._link = self._link, None
         link.close()
 
+    def _follower(self) -> np.ndarray:
+        return self._link.streams[self._link.follower].fresh(self.config.max_data_age_s).value
+
     def _clutch_pressed(self) -> bool:
         if self._link.clutch is None:
             return False
-        sample = self._link.streams[self._link.clutch].latest
-        return sample is not None and len(sample.value) > 0 and bool(sample.value[0])
+        stream = self._link.streams[self._link.clutch]
+        sample = stream.latest
+        if sample is None:
+            return False
+        if sample.stamp_ns == 0:
+            raise StaleData(f"{stream.name}: header stamp 0 (CRTK: invalid data): stopped commanding")
+        return len(sample.value) > 0 and bool(sample.value[0])

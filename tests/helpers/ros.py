@@ -3,7 +3,10 @@
 Every test that crosses processes talks over loopback only (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`)
 on a domain it holds a lock on for its duration (`ros_domain`), so that runs in parallel on one
 machine (three LeRobot venvs, several checkouts) never hear each other. Without the ROS wheels the
-tests skip, saying why.
+tests skip, saying why, unless DVRK_REQUIRE_ROS=1 (the venvs where the robot is tested): there they
+run and fail.
+
+`goal_problems` reads the sim's log of every goal received against the limits a goal must hold.
 """
 
 from __future__ import annotations
@@ -26,7 +29,14 @@ import pytest
 from lerobot_robot_dvrk.ros import ros_missing
 
 ROS_MISSING = ros_missing()
-requires_ros = pytest.mark.skipif(ROS_MISSING is not None, reason=str(ROS_MISSING))
+ROS_REQUIRED = os.environ.get("DVRK_REQUIRE_ROS") == "1"
+"""Set where the robot is tested: a missing ROS then fails the robot tests instead of skipping them."""
+requires_ros = pytest.mark.skipif(ROS_MISSING is not None and not ROS_REQUIRED, reason=str(ROS_MISSING))
+
+MAX_STEP_M = 2e-4
+MAX_STEP_DEG = 0.5
+WORKSPACE = ((-0.0403, 0.0619, -0.2097), (-0.0048, 0.1051, -0.1745))
+"""The robot's default limits, as a goal received must hold them (test_freshness.py pins the defaults)."""
 
 DOMAINS = range(120, 230)
 """Domains the tests take: above those a lab uses by hand, below Fast DDS's limit (232)."""
@@ -63,6 +73,38 @@ def ros_env(domain: int) -> dict[str, str]:
     }
 
 
+def goal_problems(goals: list[dict]) -> list[str]:
+    """What is wrong with each goal the sim received (its `servo_cp` log lines): farther than the cap
+    from arm 2's pose at receipt and from the poses it left within the last few goals (which the robot
+    may not have received when it sent the goal), rotated more than the rotation cap, outside the box,
+    not a unit quaternion as sent. Empty when every goal holds."""
+    import numpy as np
+
+    from lerobot_robot_dvrk.poses import rotation_angle
+
+    problems = []
+    low, high = np.asarray(WORKSPACE[0]), np.asarray(WORKSPACE[1])
+    for i, event in enumerate(goals):
+        goal = np.asarray(event["pose"])
+        arms = [np.asarray(event["arm"]), *(np.asarray(arm) for arm in event["arm_recent"])]
+        step_m = min(float(np.linalg.norm(goal[:3] - arm[:3])) for arm in arms)
+        norm = float(np.linalg.norm(goal[3:]))
+        q = goal[3:] / norm
+        step_deg = min(
+            float(np.degrees(rotation_angle(q, arm[3:] / np.linalg.norm(arm[3:])))) for arm in arms
+        )
+        where = f"goal {i} (t {event['t']:.4f})"
+        if step_m > MAX_STEP_M:
+            problems.append(f"{where}: {step_m * 1e3:.4f} mm from the arm (cap {MAX_STEP_M * 1e3} mm)")
+        if step_deg > MAX_STEP_DEG:
+            problems.append(f"{where}: rotated {step_deg:.3f} deg from the arm (cap {MAX_STEP_DEG} deg)")
+        if np.any(goal[:3] < low) or np.any(goal[:3] > high):
+            problems.append(f"{where}: outside the workspace box at {goal[:3].tolist()}")
+        if abs(norm - 1.0) > 1e-9:
+            problems.append(f"{where}: quaternion norm {norm!r}")
+    return problems
+
+
 class SimProcess:
     """`lerobot-dvrk sim` on one converted trial, in a subprocess of this venv's Python."""
 
@@ -96,6 +138,10 @@ class SimProcess:
             return []
         records = [json.loads(line) for line in self.log.read_text().splitlines() if line.strip()]
         return [r for r in records if kind is None or r["event"] == kind]
+
+    def goals(self, since_ns: int = 0) -> list[dict]:
+        """Every goal received, of commands stamped at or after `since_ns` (a robot connected then)."""
+        return [e for e in self.events("servo_cp") if e["stamp_ns"] >= since_ns]
 
     def kill(self) -> None:
         """The sim gone at once, as a crash or a pulled cable."""

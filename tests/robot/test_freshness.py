@@ -18,10 +18,29 @@ class Clock:
         return self.t
 
 
-def test_the_default_limits_are_the_documented_ones():
-    config = DvrkSafetyConfig()
-    assert (config.max_data_age_s, config.max_camera_age_s, config.action_timeout_periods) == (0.1, 0.1, 2.0)
-    assert (config.max_step_m, config.refuse_step_m) == (2e-4, 1e-3)
+def test_every_default_limit_is_the_documented_one():
+    """Each default of docs/robot.md's safety table, by value: changing one is a visible decision."""
+    from dataclasses import asdict
+
+    from lerobot_robot_dvrk import DvrkConfig
+    from lerobot_teleoperator_dvrk import DvrkMtmConfig
+
+    assert asdict(DvrkSafetyConfig()) == {
+        "max_step_m": 2e-4,
+        "refuse_step_m": 1e-3,
+        "max_step_deg": 0.5,
+        "refuse_step_deg": 5.0,
+        "workspace_min": [-0.0403, 0.0619, -0.2097],
+        "workspace_max": [-0.0048, 0.1051, -0.1745],
+        "max_quaternion_norm_error": 0.1,
+        "max_data_age_s": 0.1,
+        "max_camera_age_s": 0.1,
+        "action_timeout_periods": 2.0,
+    }
+    robot = DvrkConfig()
+    assert (robot.fps, robot.servo_rate_hz, robot.segment_fraction) == (25, 500.0, 0.5)
+    teleop = DvrkMtmConfig()
+    assert (teleop.max_data_age_s, teleop.mapping, teleop.scale) == (0.1, "absolute", 1.0)
 
 
 def test_a_stream_is_fresh_up_to_its_limit_and_stale_after():

@@ -88,3 +88,33 @@ def test_the_config_refuses_inconsistent_limits():
         DvrkSafetyConfig(max_step_m=2e-3, refuse_step_m=1e-3)
     with pytest.raises(ValueError, match="min < max"):
         DvrkSafetyConfig(workspace_min=[0, 0, 0], workspace_max=[0.1, -0.1, 0.1])
+
+
+def test_a_goal_farther_than_the_limit_from_the_newest_measured_pose_is_clamped_to_it():
+    guard = CommandGuard(DvrkSafetyConfig())
+    goal = guard.limit_goal(moved(6e-4, axis=2, rotation_deg=3.0), MEASURED, first=True)
+    assert np.linalg.norm(goal[:3] - MEASURED[:3]) == pytest.approx(2e-4, rel=1e-6)
+    assert np.linalg.norm(goal[:3] - MEASURED[:3]) < 2e-4  # inside the limit, never past it by rounding
+    assert np.degrees(rotation_angle(goal[3:], MEASURED[3:])) < 0.5
+    assert np.linalg.norm(goal[3:]) == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(guard.limit_goal(moved(1e-4), MEASURED), moved(1e-4), atol=1e-15)
+
+
+def test_a_measured_pose_that_jumps_between_two_goals_stops_the_stream_naming_the_jump():
+    from lerobot_robot_dvrk.safety import MeasuredJump
+
+    guard = CommandGuard(DvrkSafetyConfig())
+    guard.limit_goal(MEASURED, MEASURED, first=True)
+    guard.limit_goal(moved(1e-4), moved(0.9e-3))  # 0.9 mm since the last goal: an arm moving, not a jump
+    with pytest.raises(MeasuredJump, match=r"jumped 1\.300 mm .*\(refused above 1 mm"):
+        guard.limit_goal(moved(1e-4), moved(2.2e-3))
+    # a new stream has no previous goal: it starts wherever the arm is
+    guard.limit_goal(moved(2.2e-3), moved(2.2e-3), first=True)
+
+
+def test_a_goal_outside_the_box_is_refused():
+    guard = CommandGuard(DvrkSafetyConfig())
+    outside = MEASURED.copy()
+    outside[0] = -0.0047
+    with pytest.raises(CommandRefused, match="goal is outside the workspace box"):
+        guard.limit_goal(outside, outside, first=True)

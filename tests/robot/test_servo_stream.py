@@ -28,7 +28,11 @@ class Recorder:
             self.stamps.append(stamp_ns)
 
 
-def stream(recorder, check=lambda: None, rate_hz=500.0, segment_s=0.02, continue_s=0.08):
+def passes(goal, first):
+    return goal
+
+
+def stream(recorder, check=passes, rate_hz=500.0, segment_s=0.02, continue_s=0.08):
     return ServoStream(recorder, rate_hz=rate_hz, segment_s=segment_s, continue_s=continue_s, check=check)
 
 
@@ -91,7 +95,7 @@ def test_a_command_soon_after_the_last_continues_from_its_goal():
 def test_a_command_does_not_continue_a_stream_the_arm_has_left():
     """The arm found far from the stream's last goal (moved by something else): start at the arm."""
     sent = Recorder()
-    servo = ServoStream(sent, 500.0, segment_s=0.02, continue_s=0.08, check=lambda: None, continue_m=1e-3)
+    servo = ServoStream(sent, 500.0, segment_s=0.02, continue_s=0.08, check=passes, continue_m=1e-3)
     try:
         servo.command(TARGET, START)
         time.sleep(0.03)
@@ -107,9 +111,10 @@ def test_a_failing_check_halts_the_stream_and_is_kept_as_its_fault():
     sent = Recorder()
     stale = threading.Event()
 
-    def check():
+    def check(goal, first):
         if stale.is_set():
             raise StaleData("PSM2/measured_cp: no new data")
+        return goal
 
     servo = stream(sent, check=check, segment_s=0.2)
     try:
@@ -127,16 +132,61 @@ def test_a_failing_check_halts_the_stream_and_is_kept_as_its_fault():
         servo.close()
 
 
-def test_without_a_rate_each_command_is_one_goal():
+def test_without_a_rate_each_command_is_one_goal_after_the_measured_pose():
     sent = Recorder()
-    servo = stream(sent, rate_hz=None)
+    servo = stream(sent, rate_hz=None, continue_s=1e9)
     try:
         servo.command(TARGET, START)
-        time.sleep(0.05)
+        farther = TARGET.copy()
+        farther[0] = 4e-4
+        servo.command(farther, measured=TARGET)
     finally:
         servo.close()
-    assert len(sent.goals) == 1
-    np.testing.assert_array_equal(sent.goals[0][1], TARGET)
+    # a new stream starts at the measured pose; a command continuing it is its one goal
+    np.testing.assert_array_equal([g for _, g in sent.goals], [START, TARGET, farther])
+
+
+def test_every_goal_goes_through_the_check_and_what_it_returns_is_sent():
+    sent, seen = Recorder(), []
+
+    def clamp(goal, first):
+        seen.append(first)
+        held = goal.copy()
+        held[0] = min(held[0], 1e-4)
+        return held
+
+    servo = stream(sent, check=clamp, rate_hz=None, continue_s=1e9)
+    try:
+        servo.command(TARGET, START)
+        servo.command(TARGET, START)
+    finally:
+        servo.close()
+    assert seen == [True, False, False]  # only the first goal of the stream starts it
+    assert [g[0] for _, g in sent.goals] == [0.0, 1e-4, 1e-4]
+
+
+def test_an_error_of_the_stream_itself_halts_it_and_is_kept_as_its_fault():
+    sent = Recorder()
+    calls = []
+
+    def publish(goal, stamp):
+        calls.append(goal)
+        if len(calls) == 3:
+            raise OSError("the publisher's transport failed")
+        sent(goal, stamp)
+
+    servo = ServoStream(publish, 500.0, segment_s=0.2, continue_s=0.08, check=passes)
+    try:
+        servo.command(TARGET, START)
+        deadline = time.monotonic() + 30
+        while servo.fault is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert isinstance(servo.fault, OSError)
+        assert not servo.streaming and len(sent.goals) == 2  # the two goals before it, none after
+        with pytest.raises(OSError):
+            servo.command(TARGET, START)
+    finally:
+        servo.close()
 
 
 def test_ctrl_c_stops_the_stream_at_once_even_if_the_program_swallows_it():

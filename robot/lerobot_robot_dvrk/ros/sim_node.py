@@ -7,11 +7,17 @@ Published every 10 ms: `/<arm>/measured_cp`, `/<arm>/setpoint_cp` for PSM1, PSM2
 
 Faults to try the robot's watchdog with, as `std_msgs/String` on `/dvrk_sim/fault`:
 `freeze <stream>` (stop publishing it), `zero_stamp <stream>` (stamp 0: CRTK's invalid data),
-`repeat_stamp <stream>` (re-publish with a frozen stamp), `clear`. A stream is named like
+`repeat_stamp <stream>` (re-publish with a frozen stamp), `drop <stream> <seconds>` (stop publishing it
+for that long, then resume), `jump <arm> <mm>` (the controlled arm's measured pose moves that far along
+x at once: bumped), `lag <arm> <gain>` (it follows each command by that part of the way instead of the
+trial's gain), `clear` (every fault ended, the fitted gain back). A stream is named like
 `PSM2/measured_cp` or `camera p1_left`.
 
 `--log FILE` writes one JSON line per event (each goal received, each camera frame, each change of
 state), with `time.monotonic()` times: the benchmark's and the tests' record of what the arm was sent.
+A goal's line holds it as received (`pose`, before the sim normalises or caps it), arm 2's measured pose
+at that moment (`arm`) and the poses it left within the last few goals (`arm_recent`, see
+`sim.simulator.GRACE_GOALS`), whether it was beyond the cap, and the receipt times (`t`, `received_ns`).
 """
 
 from __future__ import annotations
@@ -37,7 +43,10 @@ from lerobot_robot_dvrk.sim.simulator import STATE_RATE_HZ, Simulator
 FAULT_TOPIC = "/dvrk_sim/fault"
 IMAGE_SPACING_S = 0.001
 """Between two camera frames of one tick."""
-FAULTS = ("freeze", "zero_stamp", "repeat_stamp")
+FAULTS = ("freeze", "zero_stamp", "repeat_stamp", "drop")
+ARM_FAULTS = ("jump", "lag")
+SERVO_QOS_DEPTH = 1000
+"""Goals held for a callback that falls behind (2 s at 500 Hz): the log keeps every goal received."""
 
 
 class SimNode:
@@ -61,7 +70,8 @@ class SimNode:
         self.session = RosSession("dvrk_sim", domain_id)
         self._lock = threading.Lock()
         self._publishing = threading.Lock()
-        self._faults: dict[str, tuple[str, int]] = {}
+        self._faults: dict[str, tuple[str, int, float]] = {}
+        """Stream -> (fault, when it began (ns), when it ends (monotonic s; inf: until cleared))."""
         self._log: IO[str] | None = log_path.open("a", buffering=1) if log_path else None
         self.violations = 0
         self._frame_stamp_ns = 0
@@ -90,7 +100,7 @@ class SimNode:
                     )
         self._subscriptions = [
             node.create_subscription(
-                PoseStamped, arm_topic(namespace, arm, "servo_cp"), self._servo(arm), kinematics_qos
+                PoseStamped, arm_topic(namespace, arm, "servo_cp"), self._servo(arm), qos(SERVO_QOS_DEPTH)
             )
             for arm in self.arms.values()
         ]
@@ -116,6 +126,7 @@ class SimNode:
             stamp = message_stamp_ns(message.header)
             with self._lock:
                 started = self.sim.command(pose, now, stamp)
+                receipt = self.sim.last_receipt
                 sample = self.sim.timeline.sample
             if started:
                 self._write({"event": "started", "t": now, "sample": sample})
@@ -126,6 +137,9 @@ class SimNode:
                     "stamp_ns": stamp,
                     "received_ns": received_ns,
                     "pose": pose.tolist(),
+                    "arm": receipt.arm.tolist(),
+                    "arm_recent": [arm.tolist() for arm in receipt.arm_recent],
+                    "beyond_cap": receipt.beyond_cap,
                     "sample": sample,
                 }
             )
@@ -133,13 +147,27 @@ class SimNode:
         return receive
 
     def _fault(self, message: String) -> None:
-        words = message.data.split(maxsplit=1)
+        words = message.data.split()
+        kind, rest = (words[0], words[1:]) if words else ("", [])
+        now = time.monotonic()
         with self._lock:
-            if words and words[0] == "clear":
+            if kind == "clear":
                 self._faults.clear()
-            elif len(words) == 2 and words[0] in FAULTS:
-                self._faults[words[1]] = (words[0], self.session.now_ns())
-        self._write({"event": "fault", "t": time.monotonic(), "fault": message.data})
+                self.sim.lag(None)
+            elif kind in ARM_FAULTS and len(rest) == 2 and rest[0] == self.arms["controlled"]:
+                if kind == "jump":
+                    self.sim.jump(float(rest[1]) / 1000.0)
+                else:
+                    self.sim.lag(float(rest[1]))
+            elif kind == "drop" and len(rest) >= 2:
+                until = now + float(rest[-1])
+                self._faults[" ".join(rest[:-1])] = (kind, self.session.now_ns(), until)
+            elif kind in FAULTS and rest:
+                self._faults[" ".join(rest)] = (kind, self.session.now_ns(), float("inf"))
+            else:
+                self._write({"event": "fault ignored", "t": now, "fault": message.data})
+                return
+        self._write({"event": "fault", "t": now, "fault": message.data})
 
     def _run(self) -> None:
         period = 1.0 / STATE_RATE_HZ
@@ -157,6 +185,8 @@ class SimNode:
             with self._publishing:
                 with self._lock:
                     shot = self.sim.tick(now)
+                    for name in [n for n, (_, _, until) in self._faults.items() if now >= until]:
+                        del self._faults[name]
                     faults = dict(self._faults)
                 if not self._running:
                     return
@@ -203,8 +233,8 @@ class SimNode:
         fault = faults.get(name)
         if fault is None:
             return now_ns
-        kind, since_ns = fault
-        return None if kind == "freeze" else 0 if kind == "zero_stamp" else since_ns
+        kind, since_ns, _ = fault
+        return None if kind in ("freeze", "drop") else 0 if kind == "zero_stamp" else since_ns
 
     def _all_streams(self) -> list[str]:
         return [*self._pose_pubs, *self._joint_pubs, *self._image_pubs]
@@ -222,6 +252,7 @@ class SimNode:
                 "t": time.monotonic(),
                 "commands": self.sim.commands,
                 "capped": self.sim.capped,
+                "beyond_cap": self.sim.beyond_cap,
                 "violations": self.violations,
                 "episodes": self.sim.timeline.episodes_started,
             }
