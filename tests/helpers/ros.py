@@ -73,6 +73,28 @@ def ros_env(domain: int) -> dict[str, str]:
     }
 
 
+WAIT_S = 60.0
+"""The most a test waits for what it counts to arrive (it goes on as soon as it has)."""
+
+
+def until(condition, what: str):
+    """`condition()`'s first true value, polled; fails after WAIT_S (a stuck test, not a slow one)."""
+    deadline = time.monotonic() + WAIT_S
+    while not (value := condition()):
+        assert time.monotonic() < deadline, f"no {what} within {WAIT_S:g} s"
+        time.sleep(0.01)
+    return value
+
+
+def state_of(observation: dict):
+    """Arm 2's measured pose in a dvrk observation."""
+    import numpy as np
+
+    from lerobot_robot_dvrk.features import robot_keys
+
+    return np.array([observation[k] for k in robot_keys("observation.state")])
+
+
 def goal_problems(goals: list[dict]) -> list[str]:
     """What is wrong with each goal the sim received (its `servo_cp` log lines): farther than the cap
     from arm 2's pose at receipt and from the poses it left within the last few goals (which the robot

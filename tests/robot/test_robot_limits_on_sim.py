@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers.ros import goal_problems, requires_ros, running_sim
+from helpers.ros import goal_problems, requires_ros, running_sim, state_of, until
 
 pytestmark = requires_ros
 
@@ -31,8 +31,6 @@ SLOW = {"fps": 1, "segment_fraction": 1.0}
 """A robot whose every segment lasts a second: one under way when something stops the stream."""
 SLOW_CAMERA_AGE_S = 5.0
 """A slow robot's next observation may come a segment after the sim showed its frame."""
-WAIT_S = 60.0
-"""The most a test waits for what it counts to arrive (it goes on as soon as it has)."""
 
 
 @pytest.fixture(scope="module")
@@ -91,21 +89,6 @@ def faults(sim, monkeypatch):
     yield send
     send("clear")
     control.close()
-
-
-def until(condition, what: str):
-    """`condition()`'s first true value, polled; fails after WAIT_S (a stuck test, not a slow one)."""
-    deadline = time.monotonic() + WAIT_S
-    while not (value := condition()):
-        assert time.monotonic() < deadline, f"no {what} within {WAIT_S:g} s"
-        time.sleep(0.01)
-    return value
-
-
-def state_of(observation: dict) -> np.ndarray:
-    from lerobot_robot_dvrk.features import robot_keys
-
-    return np.array([observation[k] for k in robot_keys("observation.state")])
 
 
 def action(pose: np.ndarray) -> dict:

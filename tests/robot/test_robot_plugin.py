@@ -4,6 +4,7 @@ ROS 2 imported nowhere else than the robot's own ROS package."""
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -97,3 +98,33 @@ def test_the_plugin_names_follow_lerobots_discovery_convention(module):
     from importlib.metadata import distribution
 
     assert distribution(module).metadata["Name"] == module
+
+
+def test_where_the_robot_is_tested_a_missing_ros_fails_instead_of_skipping():
+    """DVRK_REQUIRE_ROS=1 (scripts/test.sh sets it for the venvs set up with ROS): without rclpy the sim
+    tests are not skipped (they run, and fail saying what to install); without the variable they skip."""
+    code = (
+        "import sys\n"
+        "sys.modules['rclpy'] = None\n"
+        f"sys.path.insert(0, {str(REPO / 'tests')!r})\n"
+        "from helpers.ros import ROS_MISSING, requires_ros\n"
+        "print(ROS_MISSING is not None, requires_ros.args[0])\n"
+    )
+    for required, skips in (("1", "False"), ("0", "True")):
+        result = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env={**os.environ, "DVRK_REQUIRE_ROS": required},
+        )
+        assert result.returncode == 0, result.stderr[-3000:]
+        assert result.stdout.split() == ["True", skips], (required, result.stdout)
+
+
+def test_ros_is_usable_where_the_robot_is_tested():
+    from helpers.ros import ROS_MISSING, ROS_REQUIRED
+
+    if not ROS_REQUIRED:
+        pytest.skip("DVRK_REQUIRE_ROS is not 1: this venv is not one the robot is tested in")
+    assert ROS_MISSING is None, ROS_MISSING

@@ -11,7 +11,10 @@ Faults to try the robot's watchdog with, as `std_msgs/String` on `/dvrk_sim/faul
 for that long, then resume), `jump <arm> <mm>` (the controlled arm's measured pose moves that far along
 x at once: bumped), `lag <arm> <gain>` (it follows each command by that part of the way instead of the
 trial's gain), `clear` (every fault ended, the fitted gain back). A stream is named like
-`PSM2/measured_cp` or `camera p1_left`.
+`PSM2/measured_cp` or `camera p1_left`. The operator, for the teleoperator: `move <mtm> <dx> <dy>
+<dz>` (the MTM's pose shifted by that many mm from what it replays), `clutch on` / `clutch off` (the
+console's clutch pedal, `sensor_msgs/Joy` on `/console/clutch`, published every tick once set); `clear`
+ends them too.
 
 `--log FILE` writes one JSON line per event (each goal received, each camera frame, each change of
 state), with `time.monotonic()` times: the benchmark's and the tests' record of what the arm was sent.
@@ -28,19 +31,28 @@ import time
 from pathlib import Path
 from typing import IO
 
+import numpy as np
 from geometry_msgs.msg import PoseStamped
-from sensor_msgs.msg import Image, JointState
+from sensor_msgs.msg import Image, JointState, Joy
 from std_msgs.msg import String
 
 from lerobot_dvrk.core.schema import JOINT_NAMES
 from lerobot_robot_dvrk.crtk import arm_topic, default_image_topics
-from lerobot_robot_dvrk.ros.messages import POSE_TYPES, image_message, joint_message, pose_message, pose_of
+from lerobot_robot_dvrk.ros.messages import (
+    POSE_TYPES,
+    image_message,
+    joint_message,
+    pose_message,
+    pose_of,
+    set_stamp,
+)
 from lerobot_robot_dvrk.ros.messages import stamp_ns as message_stamp_ns
 from lerobot_robot_dvrk.ros.session import RosSession
 from lerobot_robot_dvrk.ros.topics import IMAGE_QOS_DEPTH, KINEMATICS_QOS_DEPTH, qos
 from lerobot_robot_dvrk.sim.simulator import STATE_RATE_HZ, Simulator
 
 FAULT_TOPIC = "/dvrk_sim/fault"
+CLUTCH_TOPIC = "/console/clutch"
 IMAGE_SPACING_S = 0.001
 """Between two camera frames of one tick."""
 FAULTS = ("freeze", "zero_stamp", "repeat_stamp", "drop")
@@ -75,6 +87,8 @@ class SimNode:
         self._log: IO[str] | None = log_path.open("a", buffering=1) if log_path else None
         self.violations = 0
         self._frame_stamp_ns = 0
+        self._mtm_offset = np.zeros(3)
+        self._clutch: bool | None = None
         node = self.session.node
         kinematics_qos = qos(KINEMATICS_QOS_DEPTH)
         self._pose_pubs = {}
@@ -90,6 +104,7 @@ class SimNode:
             )
             for arm in (observed_arm, controlled_arm)
         }
+        self._clutch_pub = node.create_publisher(Joy, CLUTCH_TOPIC, kinematics_qos)
         self._image_pubs = {}
         if cameras:
             for camera, topic in default_image_topics().items():
@@ -154,6 +169,11 @@ class SimNode:
             if kind == "clear":
                 self._faults.clear()
                 self.sim.lag(None)
+                self._mtm_offset, self._clutch = np.zeros(3), None
+            elif kind == "move" and len(rest) == 4 and rest[0] == self.arms["master"]:
+                self._mtm_offset = self._mtm_offset + np.array([float(v) for v in rest[1:]]) / 1000.0
+            elif kind == "clutch" and rest in (["on"], ["off"]):
+                self._clutch = rest == ["on"]
             elif kind in ARM_FAULTS and len(rest) == 2 and rest[0] == self.arms["controlled"]:
                 if kind == "jump":
                     self.sim.jump(float(rest[1]) / 1000.0)
@@ -196,9 +216,10 @@ class SimNode:
         now_ns = self.session.now_ns()
         stamp = {name: self._stamp_with(faults, name, now_ns) for name in self._all_streams()}
         arms = self.arms
+        mtm = np.concatenate([shot.mtm[:3] + self._mtm_offset, shot.mtm[3:]])
         poses = {
-            f"{arms['master']}/measured_cp": shot.mtm,
-            f"{arms['master']}/setpoint_cp": shot.mtm,
+            f"{arms['master']}/measured_cp": mtm,
+            f"{arms['master']}/setpoint_cp": mtm,
             f"{arms['controlled']}/measured_cp": shot.measured2,
             f"{arms['controlled']}/setpoint_cp": shot.setpoint2,
             f"{arms['observed']}/measured_cp": shot.measured1,
@@ -213,6 +234,10 @@ class SimNode:
         ):
             if stamp[name] is not None:
                 self._joint_pubs[name].publish(joint_message(joints, stamp[name], JOINT_NAMES))
+        if self._clutch is not None:
+            pedal = Joy(buttons=[int(self._clutch)])
+            set_stamp(pedal.header, now_ns)
+            self._clutch_pub.publish(pedal)
         for event in shot.events:
             if event != "advanced":
                 self._write({"event": event, "t": now, "sample": shot.sample})
