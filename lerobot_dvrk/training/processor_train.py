@@ -9,8 +9,8 @@ before the normaliser, which it saves with every checkpoint (so lerobot-eval, le
 
 - `--cameras`: the policy's `--policy.input_features` are arm 2's pose and these cameras (LeRobot's own
   option, written here from the dataset's features; default: every feature of the dataset);
-- `--resize H,W`: every camera frame resized (LeRobot's `ImageCropResizeProcessorStep`), for a policy
-  without a size option of its own (ACT; Diffusion has `--policy.resize_shape`);
+- `--resize H,W`: every camera frame resized (LeRobot's `ImageCropResizeProcessorStep`), for a
+  one-frame policy without a size option of its own (ACT; Diffusion has `--policy.resize_shape`);
 - `--extra-state`: these observation vectors concatenated into `observation.environment_state`, the
   one extra vector ACT and Diffusion read, normalised like the state
   (lerobot_policy_dvrk.processor_extra_state);
@@ -164,6 +164,11 @@ def processors_wrapper(args: argparse.Namespace, found: dict):
             }
             preprocessor = hotswap_stats(preprocessor, stats)
         if args.resize and ImageCropResizeProcessorStep not in present:
+            if len(getattr(policy_cfg, "observation_delta_indices", None) or [0]) > 1:
+                raise SystemExit(
+                    f"--resize: {policy_cfg.type} reads a window of frames, which LeRobot's resize step does "
+                    "not take; use the policy's own size option (Diffusion: --policy.resize_shape)"
+                )
             added.append(ImageCropResizeProcessorStep(resize_size=tuple(args.resize)))
         steps = list(preprocessor.steps)
         at = next(i for i, s in enumerate(steps) if isinstance(s, NormalizerProcessorStep))

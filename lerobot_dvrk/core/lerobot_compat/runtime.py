@@ -137,7 +137,18 @@ def load_pretrained_policy(pretrained_path: Path | str, cli_overrides: list[str]
         pretrained_path=str(pretrained_path),
         preprocessor_overrides={"device_processor": {"device": str(config.device)}},
     )
+    _pair_relative_steps(preprocessor, postprocessor)
     return policy, preprocessor, postprocessor
+
+
+def _pair_relative_steps(preprocessor, postprocessor) -> None:
+    """Link a loaded postprocessor's relative-to-absolute action step to the preprocessor's step that
+    caches the anchor pose, a link no saved pipeline keeps (LeRobot >= 0.6 makes it for its own pair
+    and subclasses of it; 0.4.4 has no such pair)."""
+    anchor = next((s for s in preprocessor.steps if hasattr(s, "bind_action_queue")), None)
+    for step in postprocessor.steps:
+        if anchor is not None and getattr(step, "relative_step", False) is None:
+            step.relative_step = anchor
 
 
 def predict_action(observation: dict, policy, preprocessor, postprocessor, task: str, robot_type: str):
