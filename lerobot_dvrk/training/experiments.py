@@ -8,7 +8,8 @@
    turn, as in 2, with the held-out camera's pose in arm 2's frame added to the latent).
 Experiment 3 also carries this package's recipe (dvrk_lstm as configured by default) with its images
 and with constant images, over several seeds; experiment 5 (not one of the paper's) takes the recipe
-apart, one change a run, with constant images.
+apart, one change a run, with constant images; experiment 6 drives the simulated dVRK with the recipe,
+the recipe trained against drift and the paper's best row, over whole test trials in closed loop.
 """
 
 from __future__ import annotations
@@ -24,7 +25,9 @@ EXPERIMENTS = {
     3: "Feed-forward vs recurrent (RNN, GRU, LSTM), six views pooled",
     4: "Calibration-augmented feed-forward CNN on held-out cameras 1, 3 and 5",
     5: "The recipe taken apart: one change a run (constant images)",
+    6: "Closed loop: the policies driving the simulated dVRK over whole test trials",
 }
+CLOSED_LOOP = 6
 CALIBRATION_HOLDOUTS = ("p1_left", "p2_left", "p3_left")
 """Cameras 1, 3 and 5 in the paper's numbering."""
 
@@ -48,6 +51,19 @@ RECIPE_ABLATIONS: dict[str, tuple[tuple[str, str], ...]] = {
     "window of 8 frames": (("n_obs_steps", "8"),),
 }
 """Experiment 5: label -> the one change from the recipe (with constant images, first recipe seed)."""
+
+ONE_STEP_TRAINING: tuple[tuple[str, str], ...] = (
+    ("drift_prob", "0"),
+    ("setpoint_dropout", "0"),
+    ("change_weight", "0"),
+)
+"""The recipe trained one step at a time only: every part of the training against drift switched off."""
+DRIFT_TRAINING: tuple[tuple[str, str], ...] = (
+    ("drift_offset_m", "0.0001"),
+    ("drift_command_noise_m", "0.00005"),
+    ("drift_prob", "0.5"),
+)
+"""The recipe trained against drift (docs/policies.md: off-path windows along the follow model)."""
 
 RECIPE_GROUPS = {"with images": (), "images constant": (("use_images", "false"),)}
 """The recipe (dvrk_lstm as configured by default: setpoint, arm 1, kinematic head) with its images,
@@ -104,7 +120,7 @@ class Preset:
     """torch threads of each training process (OMP_NUM_THREADS; None: torch's default)."""
 
     def budget(self, run: Run) -> Budget:
-        if run.group in (*RECIPE_GROUPS, "ablation"):
+        if run.group in (*RECIPE_GROUPS, "ablation", "closed loop"):
             return self.recipe
         if run.policy_type != "dvrk_cnn":
             return self.recurrent
@@ -285,6 +301,8 @@ def plan_runs(preset: Preset, experiments: list[int]) -> list[Run]:
             )
     if 5 in experiments:
         runs += ablation_runs(preset, reuse_recipe=3 in experiments)
+    if CLOSED_LOOP in experiments:
+        runs += closed_loop_runs(preset, reuse=3 in experiments)
     return [r if r.group else replace(r, policy_args=(*PAPER_INPUTS, *r.policy_args)) for r in runs]
 
 
@@ -363,6 +381,76 @@ def ablation_runs(preset: Preset, reuse_recipe: bool) -> list[Run]:
             )
         )
     return runs
+
+
+def closed_loop_runs(preset: Preset, reuse: bool) -> list[Run]:
+    """Experiment 6: the recipe trained one step at a time and trained against drift, each with its
+    images and with constant images (first recipe seed), and the paper's LSTM (its best row on the
+    one-step figures, two-stage on the feed-forward CNN), each driving the sim over the test trials.
+
+    With experiment 3 in the plan its checkpoints are reused: the recipe rows as configured by default,
+    the paper's CNN and LSTM."""
+    seed, cameras = preset.recipe_seeds[0], preset.pooled_eval_cameras
+    runs = []
+    for name, label, training in (
+        ("recipe", "the recipe, trained one step at a time", ONE_STEP_TRAINING),
+        ("drift", "the recipe trained against drift", DRIFT_TRAINING),
+    ):
+        for group, images in RECIPE_GROUPS.items():
+            blind = bool(images)
+            reference = f"exp3_recipe_{'blind' if blind else 'images'}_seed{seed}"
+            runs.append(
+                Run(
+                    f"exp6_{name}_{'blind' if blind else 'images'}",
+                    CLOSED_LOOP,
+                    f"{label}, {group}",
+                    "dvrk_lstm",
+                    preset.main_encoder,
+                    (_cameras_setting(cameras), *images, *training),
+                    cameras[:1],
+                    reuse=reference if reuse and training == recipe_training() else None,
+                    group="closed loop",
+                    seed=seed,
+                    image_size=preset.recipe_image_size,
+                )
+            )
+    feed_forward = "exp3_dvrk_cnn" if reuse else "exp6_paper_cnn"
+    if not reuse:
+        runs.append(
+            Run(
+                feed_forward,
+                CLOSED_LOOP,
+                "the paper's feed-forward CNN",
+                "dvrk_cnn",
+                preset.main_encoder,
+                (),
+                cameras[:1],
+            )
+        )
+    runs.append(
+        Run(
+            "exp6_paper_lstm",
+            CLOSED_LOOP,
+            "the paper's LSTM (two-stage)",
+            "dvrk_lstm",
+            preset.main_encoder,
+            (("n_obs_steps", str(preset.n_obs_steps)), ("freeze_encoder", "true")),
+            cameras[:1],
+            encoder_from=None if reuse else feed_forward,
+            reuse="exp3_dvrk_lstm" if reuse else None,
+        )
+    )
+    return runs
+
+
+def recipe_training() -> tuple[tuple[str, str], ...]:
+    """The training settings `dvrk_lstm` has by default, as one of ONE_STEP_TRAINING or
+    DRIFT_TRAINING: which closed-loop row experiment 3's recipe rows are."""
+    from lerobot_policy_dvrk.configuration_dvrk import DvrkLstmConfig
+
+    defaults = DvrkLstmConfig()
+    drift = all(float(getattr(defaults, key)) == float(value) for key, value in DRIFT_TRAINING)
+    return DRIFT_TRAINING if drift else ONE_STEP_TRAINING
 
 
 def _cameras_setting(cameras: tuple[str, ...]) -> tuple[str, str]:

@@ -4,7 +4,8 @@
     lerobot-dvrk reproduce --dataset.root <converted> --out results/ --experiments 2,4
 
 Trains every run with `lerobot-train` (from a frame cache: `lerobot-dvrk train`), evaluates it with
-`lerobot-dvrk evaluate`'s rollout beside the baselines, and writes `<out>/results.json`,
+`lerobot-dvrk evaluate`'s rollout beside the baselines (and, for experiment 6, in closed loop on the
+simulated dVRK beside the closed-loop baselines), and writes `<out>/results.json`,
 `<out>/runs/<run>/eval/` (metrics, tables, plots) and the results page (default docs/results.md).
 Finished checkpoints are reused on a re-run.
 """
@@ -24,7 +25,8 @@ from lerobot_dvrk.core.trials import format_trials, parse_trials, split_trials
 from lerobot_dvrk.evaluation.evaluate import evaluate_policy, set_threads, write_outputs
 from lerobot_dvrk.evaluation.metrics import DEFAULT_THRESHOLD_DEG, DEFAULT_THRESHOLD_MM
 from lerobot_dvrk.evaluation.replay_data import ReplayDataset
-from lerobot_dvrk.training.experiments import EXPERIMENTS, PRESETS, Preset, Run, plan_runs
+from lerobot_dvrk.training.closed_loop_experiment import closed_loop_baselines, closed_loop_row
+from lerobot_dvrk.training.experiments import CLOSED_LOOP, EXPERIMENTS, PRESETS, Preset, Run, plan_runs
 from lerobot_dvrk.training.jobs import train, training_job
 from lerobot_dvrk.training.results_page import render
 
@@ -50,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     commands: dict[str, str] = {}
     trainings: dict[str, str] = {}
     rows = []
+    closed_baselines = None
     for r in (bar := progress(runs, "reproduce", unit="run")):
         bar.set_postfix_str(r.name)
         run_started = time.monotonic()
@@ -74,6 +77,11 @@ def run(args: argparse.Namespace) -> int:
             commands[r.name] = job.command
             trainings[r.name] = _training_summary(job.arguments)
         rows.append(_evaluate(r, checkpoints[r.name], data, list(split.test), preset, args.out))
+        if r.experiment == CLOSED_LOOP:
+            closed_baselines = closed_baselines or closed_loop_baselines(data, list(split.test))
+            rows[-1]["closed_loop"] = closed_loop_row(
+                r.name, checkpoints[r.name], data, list(split.test), closed_baselines
+            )
         rows[-1].update(
             command=commands[r.name],
             training=trainings[r.name],
@@ -93,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
         },
         "thresholds": {"threshold_mm": DEFAULT_THRESHOLD_MM, "threshold_deg": DEFAULT_THRESHOLD_DEG},
         "runs": rows,
+        **({"closed_loop_baselines": closed_baselines} if closed_baselines else {}),
         "wall_minutes": round((time.monotonic() - started) / 60, 1),
     }
     args.out.mkdir(parents=True, exist_ok=True)

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from lerobot_dvrk.evaluation.predictions import POLICY
 from lerobot_dvrk.evaluation.report import UNITS, format_value, metrics_row
-from lerobot_dvrk.training.experiments import EXPERIMENTS, RECIPE_GROUPS
+from lerobot_dvrk.training.closed_loop_experiment import TARGET_MM
+from lerobot_dvrk.training.experiments import CLOSED_LOOP, EXPERIMENTS, RECIPE_GROUPS
 from lerobot_dvrk.training.paper_figures import paper_row, paper_rows, table_footnotes
 
 HEADERS = ("AvgPE (mm)", "MaxPE (mm)", "AvgOE", "MaxOE", "AvgOE (deg)", "MaxOE (deg)", "loss", "share > thr")
@@ -64,9 +65,10 @@ def _page(results: dict) -> str:
         *_summary(results),
     ]
     for experiment in sorted({run["experiment"] for run in results["runs"]}):
-        lines += _experiment_section(
-            experiment, [r for r in results["runs"] if r["experiment"] == experiment]
-        )
+        runs = [r for r in results["runs"] if r["experiment"] == experiment]
+        lines += _experiment_section(experiment, runs)
+        if experiment == CLOSED_LOOP:
+            lines += _closed_loop_section(runs, results.get("closed_loop_baselines", {}))
     lines += _vision_section(results["runs"])
     return "\n".join(lines) + "\n"
 
@@ -149,6 +151,84 @@ def _experiment_section(experiment: int, runs: list[dict]) -> list[str]:
         )
     verdicts = [f"- {run['label']}: {run['verdict']['text']}" for run in runs]
     return [*lines, "", *verdicts, ""]
+
+
+CLOSED_LOOP_HEADERS = (
+    "mean distance (mm)",
+    "max distance (mm)",
+    "end distance (mm)",
+    "progress",
+    "start delay (s)",
+    "commands AvgPE (mm)",
+    "shortened / refused",
+)
+
+
+def _closed_loop_cells(overall: dict) -> list[str]:
+    keys = ("distance_mean_mm", "distance_max_mm", "distance_end_mm", "progress", "start_delay_s", "AvgPE_mm")
+    cells = [_two(overall[k]) for k in keys[:-1]] + [format_value(overall[keys[-1]])]
+    return [*cells, f"{overall['shortened']} / {overall['refused']}"]
+
+
+def _two(value: float | None) -> str:
+    """Distances, progress and delays: two decimals (hundredths of a millimetre, of a second)."""
+    return "-" if value is None else f"{value:.2f}"
+
+
+def _closed_loop_section(runs: list[dict], baselines: dict) -> list[str]:
+    """Experiment 6's closed-loop table (over the test trials, then per trial) below its one-step one."""
+    if not baselines:
+        return []
+    trials = [m["trial"] for m in baselines["hold"]["per_trial"]]
+    lines = [
+        "### In closed loop",
+        "",
+        "Each policy drives the simulated dVRK over the whole of every test trial (arm 2 stepped by the "
+        "trial's fitted follow model with its recorded disturbance, every command through the robot's "
+        "guard with its default limits; arm 1 and the cameras replay the trial). The distance is the "
+        "arm's from the recorded path, averaged over the trials (max: the worst sample of any trial); "
+        "progress: the share of the recorded motion covered at the end; start delay: when the arm had "
+        "covered a tenth of it, against the recording. The cameras replay the recording, so they show "
+        "arm 2 where it was recorded, not where the policy put it: a cue no real arm gives, which is "
+        "why every recipe row also runs with constant images.",
+        "",
+        "| row | " + " | ".join(CLOSED_LOOP_HEADERS) + " | below hold on every trial | target |",
+        "|" + "---|" * (len(CLOSED_LOOP_HEADERS) + 3),
+    ]
+    for run in runs:
+        loop = run["closed_loop"]
+        below = "yes" if loop["beats_hold_every_trial"] else "no"
+        met = "met" if loop["meets_target"] else "not met"
+        lines.append(
+            f"| {run['label']} | " + " | ".join(_closed_loop_cells(loop["overall"])) + f" | {below} | {met} |"
+        )
+    for name, figures in baselines.items():
+        lines.append(
+            f"| baseline: {name} | " + " | ".join(_closed_loop_cells(figures["overall"])) + " | - | - |"
+        )
+    lines += [
+        "",
+        f"Target: mean distance <= {TARGET_MM['distance_mean_mm']} mm and end distance <= "
+        f"{TARGET_MM['distance_end_mm']} mm (averaged over the test trials), below hold on every trial. "
+        "Baselines: *hold* commands the measured pose (the arm then moves by the recorded disturbance "
+        "alone); *constant velocity* and *repeat last step* as in the one-step tables, from the loop's "
+        "own states and setpoints; *recorded* replays the trial's commands open loop (the floor).",
+        "",
+        "Per trial, mean / end distance (mm):",
+        "",
+        "| row | " + " | ".join(f"trial {t}" for t in trials) + " |",
+        "|" + "---|" * (len(trials) + 1),
+    ]
+    named = [(run["label"], run["closed_loop"]) for run in runs]
+    named += [(f"baseline: {name}", figures) for name, figures in baselines.items()]
+    for label, figures in named:
+        by_trial = {m["trial"]: m for m in figures["per_trial"]}
+        cells = [
+            f"{_two(by_trial[t]['distance_mean_mm'])} / {_two(by_trial[t]['distance_end_mm'])}"
+            for t in trials
+        ]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
 
 
 def _vision_section(runs: list[dict]) -> list[str]:

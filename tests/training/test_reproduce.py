@@ -184,3 +184,63 @@ def test_evaluate_cli_feeds_the_chosen_camera(tiny, tmp_path):
     assert report["baselines_compared"] == ["hold", "constant_velocity"]
     assert "verdict" in report and (results / "results.md").read_text().startswith("**Overall**")
     assert (results / "plots" / "trial_03_p2_left_trajectory.png").is_file()
+
+
+def test_closed_loop_plan_has_the_recipe_both_ways_the_paper_lstm_and_reuses_experiment_3():
+    from lerobot_dvrk.training.experiments import DRIFT_TRAINING, ONE_STEP_TRAINING, recipe_training
+
+    alone = {r.name: r for r in plan_runs(PRESETS["cpu"], [6])}
+    assert list(alone) == [
+        "exp6_recipe_images",
+        "exp6_recipe_blind",
+        "exp6_drift_images",
+        "exp6_drift_blind",
+        "exp6_paper_cnn",
+        "exp6_paper_lstm",
+    ]
+    for name, training in (("recipe", ONE_STEP_TRAINING), ("drift", DRIFT_TRAINING)):
+        for variant in ("images", "blind"):
+            run = alone[f"exp6_{name}_{variant}"]
+            args = dict(run.policy_args)
+            assert set(training) <= set(run.policy_args) and run.reuse is None
+            assert args.get("use_images") == ("false" if variant == "blind" else None)
+            assert run.image_size == 32 and run.eval_cameras == ("p1_left",)
+    assert alone["exp6_paper_lstm"].encoder_from == "exp6_paper_cnn"
+    assert dict(alone["exp6_paper_lstm"].policy_args)["use_setpoint"] == "false"  # the paper's inputs
+    job = training_job(
+        alone["exp6_drift_blind"], PRESETS["cpu"], Path("d"), "local/x", [0], 10, Path("o"), None, None
+    )
+    assert "--policy.drift_prob=0.5" in job.arguments and "--steps=1000" in job.arguments
+
+    with_3 = {r.name: r for r in plan_runs(PRESETS["cpu"], [3, 6])}
+    default = "drift" if recipe_training() == DRIFT_TRAINING else "recipe"
+    other = {"drift": "recipe", "recipe": "drift"}[default]
+    assert with_3[f"exp6_{default}_blind"].reuse == "exp3_recipe_blind_seed1000"
+    assert with_3[f"exp6_{other}_blind"].reuse is None
+    assert with_3["exp6_paper_lstm"].reuse == "exp3_dvrk_lstm" and "exp6_paper_cnn" not in with_3
+
+
+@pytest.mark.slow
+def test_reproduce_closed_loop_experiment_drives_the_sim_and_writes_its_table(synthetic_dataset, tmp_path):
+    cmd = [sys.executable, "-m", "lerobot_dvrk.cli", "reproduce", "--dataset.root", str(synthetic_dataset)]
+    cmd += ["--dataset.repo_id", "local/dvrk_synthetic", "--out", str(tmp_path), "--preset", "tiny"]
+    cmd += ["--experiments", "6", "--runs", "exp6_recipe_blind,exp6_drift_blind"]
+    cmd += ["--results-md", str(tmp_path / "results.md")]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    results = json.loads((tmp_path / "results.json").read_text())
+    baselines = results["closed_loop_baselines"]
+    assert set(baselines) == {"hold", "constant_velocity", "repeat_last_step", "recorded"}
+    assert baselines["recorded"]["overall"]["distance_max_mm"] < 1e-3  # the floor: the recorded path back
+    assert baselines["hold"]["overall"]["distance_mean_mm"] > 0
+    for row in results["runs"]:
+        loop = row["closed_loop"]
+        assert [m["trial"] for m in loop["per_trial"]] == results["split"]["test"] == [4]
+        assert loop["overall"]["n_steps"] == baselines["hold"]["overall"]["n_steps"] > 0
+        assert isinstance(loop["beats_hold_every_trial"], bool) and "policy" in row["overall"]
+    page = (tmp_path / "results.md").read_text()
+    assert "## Experiment 6" in page and "### In closed loop" in page
+    table = page[page.index("### In closed loop") :]
+    for label in ("the recipe, trained one step at a time, images constant", "baseline: recorded"):
+        assert f"| {label} |" in table
+    assert "| trial 4 |" in table
