@@ -51,6 +51,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="feed this camera to a one-image policy (default: the camera it was trained on)",
     )
+    parser.add_argument(
+        "--policy.n_action_steps",
+        dest="n_action_steps",
+        type=int,
+        default=None,
+        help="actions a chunking policy (ACT, Diffusion) serves of each chunk (default: as trained)",
+    )
     parser.add_argument("--out", type=Path, default=Path("results"))
     parser.add_argument("--device", default=None, help="torch device (default: the policy's own)")
     parser.add_argument(
@@ -86,8 +93,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--episodes {format_trials(missing)}: no such trial in {data.root} ({held})")
     threshold_mm = DEFAULT_THRESHOLD_MM if args.threshold_mm is None else args.threshold_mm
     threshold_deg = DEFAULT_THRESHOLD_DEG if args.threshold_deg is None else args.threshold_deg
+    overrides = [] if args.n_action_steps is None else [f"--n_action_steps={args.n_action_steps}"]
     report, episodes = evaluate_policy(
-        args.policy_path, data, trials, [args.camera], args.device, threshold_mm, threshold_deg
+        args.policy_path, data, trials, [args.camera], args.device, threshold_mm, threshold_deg, overrides
     )
     write_outputs(report, episodes, args.out, plots=not args.no_plots)
     print(markdown_table(report))

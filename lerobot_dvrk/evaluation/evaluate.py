@@ -46,10 +46,12 @@ def evaluate_policy(
     device: str | None = None,
     threshold_mm: float = DEFAULT_THRESHOLD_MM,
     threshold_deg: float = DEFAULT_THRESHOLD_DEG,
+    config_overrides: Sequence[str] = (),
 ) -> tuple[dict, list[EpisodePredictions]]:
     """Roll the policy over every (camera, trial) and score it beside the baselines on the same steps.
 
-    The policy is loaded afresh for each camera, with that camera as its inference view. A chunking
+    The policy is loaded afresh for each camera, with that camera as its inference view and
+    `config_overrides` (`--<field>=<value>`, as `lerobot-eval --policy.<field>=<value>`). A chunking
     policy (ACT, Diffusion) is stepped as LeRobot steps it: `select_action` serves `n_action_steps`
     actions of each predicted chunk (or ACT's temporal ensemble), and a relative-action policy's
     postprocessor keeps the pose a chunk was predicted from until the chunk is served.
@@ -62,6 +64,7 @@ def evaluate_policy(
         for camera in cameras:
             config_class = PreTrainedConfig.get_choice_class(_policy_type(policy_path))
             overrides = camera_overrides(config_class, camera) + ([f"--device={device}"] if device else [])
+            overrides += list(config_overrides)
             policy, preprocessor, postprocessor = load_pretrained_policy(policy_path, overrides)
             bind_chunk_anchor(policy, preprocessor)
             config = policy.config
