@@ -104,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
         **({"closed_loop_baselines": closed_baselines} if closed_baselines else {}),
         "wall_minutes": round((time.monotonic() - started) / 60, 1),
     }
+    results = keep_other_experiments(results, args.out / "results.json")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     _write_page(results, args.results_md, args.out)
@@ -112,6 +113,40 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{row['name']}] {row['verdict']['text']}")
     print(summary(f"reproduced {len(rows)} runs, results page {args.results_md}", started, args.out))
     return 0
+
+
+def keep_other_experiments(results: dict, previous_json: Path) -> dict:
+    """`results` plus the rows of every experiment it did not run from an earlier reproduction in the
+    same folder (same dataset and split), so that one experiment re-run or added later lands on the page
+    beside the others; the earlier runs' commands and dates are listed under `earlier`."""
+    if not previous_json.is_file():
+        return results
+    previous = json.loads(previous_json.read_text())
+    if previous["dataset"]["trials"] != results["dataset"]["trials"] or previous["split"] != results["split"]:
+        return results
+    ran = {row["experiment"] for row in results["runs"]}
+    kept = [row for row in previous["runs"] if row["experiment"] not in ran]
+    if not kept:
+        return results
+    kept_experiments = {row["experiment"] for row in kept}
+    earlier = [
+        {**e, "experiments": [x for x in e["experiments"] if x in kept_experiments]}
+        for e in previous.get("earlier", [])
+        if set(e["experiments"]) & kept_experiments
+    ]
+    earlier = [
+        *earlier,
+        {
+            "command": previous["command"],
+            "date": previous["date"],
+            "experiments": sorted(kept_experiments - {x for e in earlier for x in e["experiments"]}),
+        },
+    ]
+    merged = {**results, "runs": sorted([*kept, *results["runs"]], key=lambda row: row["experiment"])}
+    merged["earlier"] = earlier
+    if "closed_loop_baselines" in previous and "closed_loop_baselines" not in results:
+        merged["closed_loop_baselines"] = previous["closed_loop_baselines"]
+    return merged
 
 
 def _render_only(results_json: Path, results_md: Path) -> int:

@@ -244,3 +244,36 @@ def test_reproduce_closed_loop_experiment_drives_the_sim_and_writes_its_table(sy
     for label in ("the recipe, trained one step at a time, images constant", "baseline: recorded"):
         assert f"| {label} |" in table
     assert "| trial 4 |" in table
+
+
+def test_a_later_experiment_lands_beside_the_earlier_ones_of_the_same_folder(tmp_path):
+    from lerobot_dvrk.training.reproduce import keep_other_experiments
+    from lerobot_dvrk.training.results_page import render
+
+    def results(command: str, experiments: list[int]) -> dict:
+        return {
+            "command": command,
+            "date": "2026-12-15 12:38",
+            "preset": {"name": "cpu", "description": "-"},
+            "dataset": {"root": "/data/converted", "trials": [1, 2, 3, 4], "trials_spec": "1-4"},
+            "split": {"train": [1, 2, 3], "test": [4], "rule": "-", "text": "train 1-3; test 4"},
+            "thresholds": {"threshold_mm": 0.1, "threshold_deg": 1.0},
+            "runs": [{"name": f"exp{e}", "experiment": e, "minutes": 1.0} for e in experiments],
+            "wall_minutes": 1.0,
+        }
+
+    first = tmp_path / "results.json"
+    first.write_text(json.dumps(results("reproduce --experiments 1-3", [1, 2, 3])))
+    merged = keep_other_experiments(results("reproduce --experiments 3", [3]), first)
+    assert [r["experiment"] for r in merged["runs"]] == [1, 2, 3]
+    assert merged["earlier"] == [
+        {"command": "reproduce --experiments 1-3", "date": "2026-12-15 12:38", "experiments": [1, 2]}
+    ]
+    first.write_text(json.dumps(merged))
+    again = keep_other_experiments(results("reproduce --experiments 2", [2]), first)
+    assert [e["experiments"] for e in again["earlier"]] == [[1], [3]]
+    header = render({**again, "runs": []}).splitlines()
+    assert "Experiment 1: from `reproduce --experiments 1-3` on 2026-12-15 12:38." in header
+    other_split = results("reproduce --experiments 6", [6])
+    other_split["split"] = {**other_split["split"], "test": [3, 4]}
+    assert keep_other_experiments(other_split, first) == other_split  # another split: nothing is kept
