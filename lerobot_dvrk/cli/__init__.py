@@ -31,7 +31,7 @@ COMMANDS: dict[str, str] = {
     "sim": "serve a converted trial as a simulated dVRK on ROS 2 (CRTK topics, six cameras)",
     "import-recording": "rewrite a dvrk robot's LeRobot recording with the converted release's features",
     "rollout": "lerobot-rollout of a dvrk policy on the dvrk robot (its merged state split for the policy)",
-    "closed-loop": "how far a policy driving the sim drifts from the trial, beside its offline figures",
+    "closed-loop": "every trial in closed loop on the simulated dVRK: policies beside closed-loop baselines",
 }
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 from lerobot_dvrk.cli.arguments import (
     add_threads_argument,
     lerobot_dataset,
+    positive_float,
     pretrained_policy,
     trial_numbers,
 )
@@ -59,6 +60,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--ros", action="store_true", help="drive the policies through the ROS sim and lerobot-rollout"
+    )
+    parser.add_argument(
+        "--ros-arg",
+        dest="ros_args",
+        action="append",
+        default=[],
+        help="with --ros: one more lerobot-rollout argument (--ros-arg=--robot.safety.max_data_age_s=0.2)",
+    )
+    parser.add_argument(
+        "--ros-time-factor",
+        type=positive_float,
+        default=3.0,
+        help="with --ros: each episode this many times the trial's length (the sim waits for the robot)",
     )
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: closed_loop)")
     parser.add_argument("--no-plots", action="store_true")
@@ -102,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
     if args.ros:
         from lerobot_dvrk.evaluation.closed_loop_ros import RosClosedLoop
 
-        policy_run = RosClosedLoop(data, out / "ros").run
+        policy_run = RosClosedLoop(data, out / "ros", args.ros_args, args.ros_time_factor).run
     results = evaluate_closed_loop(policies, data, trials, baselines, policy_run)
     info = {
         "dataset": str(data.root),

@@ -30,7 +30,9 @@ from lerobot_robot_dvrk.recording.rewrite import rewrite_recording
 from lerobot_robot_dvrk.safety import CommandGuard, CommandRefused, DvrkSafetyConfig
 
 SIM_READY = "waiting for the first servo_cp"
-SIM_START_S = 180.0
+NO_REWIND_S = "600"
+"""The sim's `--restart-after`: one episode a trial, so a loaded machine's pause never rewinds it."""
+SIM_START_S = 600.0
 ROLLOUT_ARGS = (
     "--strategy.type=episodic",
     "--strategy.reset_to_initial_position=false",
@@ -131,7 +133,7 @@ class RosClosedLoop:
         command = [sys.executable, "-m", "lerobot_dvrk.cli", "sim", "--dataset.root", str(self.data.root)]
         with sim_out.open("w") as out:
             sim = subprocess.Popen(
-                [*command, "--trial", str(trial), *self.sim_args],
+                [*command, "--trial", str(trial), "--restart-after", NO_REWIND_S, *self.sim_args],
                 stdout=out,
                 stderr=subprocess.STDOUT,
                 env=self._env(),
@@ -142,7 +144,7 @@ class RosClosedLoop:
                 rollout = [
                     sys.executable, "-m", "lerobot_dvrk.cli", "rollout", "--", "--robot.type=dvrk",
                     f"--policy.path={policy}", f"--fps={FPS}", f"--task={TASK}", *ROLLOUT_ARGS,
-                    f"--dataset.repo_id=local/{recording.name}", f"--dataset.root={recording}",
+                    f"--dataset.repo_id=local/rollout_{trial:02d}", f"--dataset.root={recording}",
                     f"--dataset.episode_time_s={episode_s:.2f}", f"--dataset.fps={FPS}", *self.rollout_args,
                 ]  # fmt: skip
                 log = folder / "rollout.log"

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers.lerobot_cli import run_script
+from packaging.version import Version
 
+from lerobot_dvrk.core.lerobot_compat import LEROBOT_VERSION
 from lerobot_dvrk.core.lerobot_compat.envs import EnvConfig, make_vector_env, policy_observation
 from lerobot_dvrk.core.schema import ARM1_POSE, SETPOINT, SETPOINT_VALID, STATE, image_key
 from lerobot_dvrk.evaluation.closed_loop_controllers import baseline_controller
@@ -14,6 +19,9 @@ from lerobot_dvrk.evaluation.closed_loop_runner import run_closed_loop
 from lerobot_dvrk.evaluation.replay_data import ReplayDataset
 from lerobot_env_dvrk.configuration import SIM_GYM_ID, DvrkSimEnvConfig
 from lerobot_policy_dvrk.processor_dvrk import UnpackEnvironmentStateStep
+
+DISCOVERS_ENV_PLUGINS_SINCE = Version("0.6")
+NAMED_VECTORS_SINCE = Version("0.7")
 
 
 def config(synthetic_dataset, tmp_path, **kwargs) -> DvrkSimEnvConfig:
@@ -103,3 +111,29 @@ def test_the_env_is_deterministic_and_agrees_with_the_in_process_loop(synthetic_
         hold["distance_mean_mm"], rel=1e-5
     )
     vec.close()
+
+
+@pytest.mark.slow
+@pytest.mark.every_release
+def test_lerobot_eval_runs_a_checkpoint_in_closed_loop(lstm_checkpoint, synthetic_dataset, tmp_path):
+    """`lerobot-eval --env.type=dvrk_sim` as a user runs it: per-episode closed-loop metrics, beside hold."""
+    metrics = tmp_path / "episodes.jsonl"
+    args = [f"--policy.path={lstm_checkpoint}", "--policy.device=cpu", "--env.type=dvrk_sim"]
+    args += [f"--env.dataset_root={synthetic_dataset}", "--env.episodes=3,4", f"--env.metrics_path={metrics}"]
+    args += ["--eval.n_episodes=2", "--eval.batch_size=1", f"--output_dir={tmp_path / 'eval'}"]
+    if LEROBOT_VERSION < DISCOVERS_ENV_PLUGINS_SINCE:
+        args.append("--env.discover_packages_path=lerobot_env_dvrk")
+    run_script(Path(sys.executable).with_name("lerobot-eval"), *args, cwd=tmp_path)
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 2
+    episodes = [json.loads(line) for line in metrics.read_text().splitlines()]
+    assert sorted(e["trial"] for e in episodes) == [3, 4]
+    for episode in episodes:
+        assert episode["metrics"]["recorded"]["distance_max_mm"] < 1e-4
+        assert episode["metrics"]["policy"]["n_steps"] == ReplayDataset(synthetic_dataset).length(
+            episode["trial"]
+        )
+    if LEROBOT_VERSION >= NAMED_VECTORS_SINCE:  # lerobot-eval keeps the env's episode metrics itself
+        recorded = [e["metrics"] for task in info["per_task"] for e in task["metrics"]["per_episode"]]
+        assert sorted(r["trial"] for r in recorded) == [3, 4]
+        assert all("policy/distance_mean_mm" in r and "hold/distance_mean_mm" in r for r in recorded)

@@ -70,9 +70,12 @@ def test_the_ros_path_and_the_in_process_loop_agree(lstm_checkpoint, synthetic_d
     data = ReplayDataset(synthetic_dataset)
     in_process = run_closed_loop(PolicyController.from_pretrained(lstm_checkpoint), data, TRIAL)
     with ros_domain() as domain:
-        ros = RosClosedLoop(data, tmp_path, rollout_args=WIDE_LIMITS, domain=domain)
+        # episodes long enough for a loop at a few Hz on a busy machine: the sim waits for each command
+        ros = RosClosedLoop(data, tmp_path, rollout_args=WIDE_LIMITS, time_factor=15, domain=domain)
         (through_ros,) = ros.run("lstm", lstm_checkpoint, [TRIAL])
-    assert through_ros.metrics["lockstep"], through_ros.metrics["repeated_samples"]
+    # in step: each frame shows its sample (one seen twice at the start is the sim's known exception,
+    # lerobot_robot_dvrk.sim.timeline)
+    assert through_ros.metrics["repeated_samples"] <= 1
     gap_mm = np.linalg.norm(through_ros.states[:, :3] - in_process.states[:, :3], axis=1) * 1e3
     assert gap_mm.max() < AGREE_MM, gap_mm.max()
     assert in_process.metrics["distance_end_mm"] == pytest.approx(
