@@ -143,7 +143,8 @@ class SimProcess:
             command, stdout=self._out, stderr=subprocess.STDOUT, env=ros_env(domain), text=True
         )
 
-    def wait_ready(self, timeout_s: float = 120.0) -> None:
+    def wait_ready(self, timeout_s: float = 600.0) -> None:
+        """Until the sim is serving (decoding the trial's frames first takes long on a loaded machine)."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.READY in self.output.read_text():
@@ -181,6 +182,55 @@ class SimProcess:
                 self.process.wait(timeout=10)
         self._out.close()
         return self.output.read_text()
+
+
+class SimOperator:
+    """Faults and the operator's hand sent to a running sim (`sim_control`); each call returns once the
+    sim applied it (its log's monotonic time of it)."""
+
+    def __init__(self, sim: SimProcess):
+        from lerobot_robot_dvrk.ros.sim_control import SimControl
+
+        self.sim = sim
+        self.control = SimControl(sim.domain)
+
+    def __call__(self, command: str) -> float:
+        before = len(self.sim.events("fault"))
+        self.control.send(command)
+        return until(lambda: self.sim.events("fault")[before:], f"the sim applying {command!r}")[0]["t"]
+
+    def close(self) -> None:
+        self("clear")
+        self.control.close()
+
+
+BURN = "import time\nend = time.monotonic() + {seconds}\nwhile time.monotonic() < end:\n    pass\n"
+
+
+@contextlib.contextmanager
+def cpu_burner(processes: int = 2, seconds: float = 600.0) -> Iterator[None]:
+    """`processes` busy Python processes beside the block, as a loaded CI machine has: each stops by
+    itself after `seconds`, and all are ended when the block ends."""
+    command = [sys.executable, "-c", BURN.format(seconds=seconds)]
+    burners = [subprocess.Popen(command) for _ in range(processes)]
+    try:
+        yield
+    finally:
+        for burner in burners:
+            burner.kill()
+            burner.wait(timeout=10)
+
+
+@contextlib.contextmanager
+def checked_sim(dataset: Path, episode: int, folder: Path, *args: str) -> Iterator[SimProcess]:
+    """`running_sim` whose every goal received is held to the limits at the end (`goal_problems`), and
+    whose own count of goals beyond the cap, printed when it stops, is 0."""
+    with running_sim(dataset, episode, folder, *args) as sim:
+        yield sim
+        problems = goal_problems(sim.goals())
+    assert problems == [], problems[:10]
+    summary = [line for line in sim.output.read_text().splitlines() if line.startswith("sim served")]
+    assert summary and "(0 beyond the cap)" in summary[-1], summary
 
 
 @contextlib.contextmanager

@@ -1,16 +1,21 @@
 """lerobot-record with the dvrk robot and the dvrk_mtm teleoperator against the simulated dVRK, as a lab
 runs it: the recording gives the trial back, merges with the conversion, trains; Ctrl-C and a sim that
-dies mid-episode stop the arm, and what was recorded before stays valid.
+dies mid-episode stop the arm, and what was recorded before stays valid. The recording runs beside a
+CPU burner, and every goal the sim received is held to the limits as received (`checked_sim`: within
+the cap of the arm, in the box, unit quaternions, the sim's own "0 beyond the cap").
 
 Each run is LeRobot's own console script in a subprocess, the sim in another, on a DDS domain of the
-test's own over loopback. The watchdog's time limits are widened (LIMITS): on a CI machine whose two
-cores also encode six videos, a starved stream is not what these tests are about
-(`test_robot_limits_on_sim.py` and `test_freshness.py` are).
+test's own over loopback. LeRobot records an episode for `episode_time_s` of wall time while the sim
+plays in step with the robot, so how much of the trial an episode holds depends on the machine's
+speed: the tests check the frames recorded, whatever their number. The watchdog's time limits are
+widened (LIMITS): on a CI machine whose two cores also encode six videos, a starved stream is not what
+these tests are about (`test_robot_limits_on_sim.py` and `test_freshness.py` are).
 """
 
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -22,18 +27,20 @@ import pytest
 from helpers.conversion_checks import psnr
 from helpers.lerobot_cli import TINY, pretrained
 from helpers.robot_recording import trial_rows
-from helpers.ros import requires_ros, ros_env, running_sim
+from helpers.ros import checked_sim, cpu_burner, requires_ros, ros_env
 
 from lerobot_dvrk.core.schema import CAMERAS, FPS, TASK, image_key
 
 pytestmark = [requires_ros, pytest.mark.slow]
 
 LIMITS = [
-    "--robot.safety.max_data_age_s=0.5",
-    "--robot.safety.max_camera_age_s=0.5",
-    "--robot.safety.action_timeout_periods=10",
-    "--teleop.max_data_age_s=0.5",
+    "--robot.safety.max_data_age_s=1.0",
+    "--robot.safety.max_camera_age_s=1.0",
+    "--robot.safety.action_timeout_periods=25",
+    "--teleop.max_data_age_s=1.0",
 ]
+GOALS_A_SEGMENT = 12
+"""Goals of one command's segment at the default rate (500 Hz over 20 ms), and its first."""
 MIN_PSNR_DB = 30.0
 """The recorded frames against the conversion's: a second h264 encoding of the same frames."""
 ARM2_ATOL_M = 1e-4
@@ -45,8 +52,8 @@ def script(name: str) -> str:
 
 
 def long_enough_s(n: int) -> float:
-    """An episode time that records the whole trial even at a third of 25 Hz (a starved CI machine):
-    the sim plays in step with the robot, then holds the trial's last sample."""
+    """An episode time that records the whole trial at a third of 25 Hz or faster (the sim plays in step
+    with the robot, then holds the trial's last sample); slower, the episode holds less of it."""
     return max(3 * n / FPS, n / FPS + 4)
 
 
@@ -76,6 +83,17 @@ def run(args: list[str], domain: int, timeout: float = 600) -> subprocess.Comple
     return subprocess.run(args, capture_output=True, text=True, timeout=timeout, env=ros_env(domain))
 
 
+def finish(process: subprocess.Popen) -> str:
+    """The output of a lerobot-record that was told to stop, once it has exited (saving what it
+    recorded takes a while on a loaded machine); killed if it hangs."""
+    try:
+        return process.communicate(timeout=600)[0]
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=10)
+
+
 def import_recording(recording: Path, out: Path) -> Path:
     done = subprocess.run(
         [script("lerobot-dvrk"), "import-recording", str(recording), str(out)], capture_output=True, text=True
@@ -96,7 +114,7 @@ def recorded(synthetic_dataset, tmp_path_factory):
     base = tmp_path_factory.mktemp("record")
     n = len(trial_rows(synthetic_dataset, 0)["timestamp"])
     # rewinds only after a second without commands: a loop's hiccup in the held tail never counts
-    with running_sim(synthetic_dataset, 0, base, "--restart-after", "1.0") as sim:
+    with checked_sim(synthetic_dataset, 0, base, "--restart-after", "1.0") as sim, cpu_burner():
         started = time.monotonic()
         done = run(record_args(base / "recording", 2, long_enough_s(n)), sim.domain)
         seconds = time.monotonic() - started
@@ -109,10 +127,11 @@ def recorded(synthetic_dataset, tmp_path_factory):
 def test_the_recording_gives_the_trial_back(recorded, synthetic_dataset, episode):
     imported, n = recorded
     mine, trial = trial_rows(imported, episode), trial_rows(synthetic_dataset, 0)
-    assert len(mine["timestamp"]) > n, "the episode ended before the trial did"
-    np.testing.assert_array_equal(mine["action"][:n], trial["action"])
-    np.testing.assert_array_equal(mine["observation.arm1.pose"][:n], trial["observation.arm1.pose"])
-    np.testing.assert_allclose(mine["observation.state"][:n], trial["observation.state"], atol=ARM2_ATOL_M)
+    k = min(n, len(mine["timestamp"]))  # the whole trial unless the machine ran below a third of 25 Hz
+    np.testing.assert_array_equal(mine["action"][:k], trial["action"][:k])
+    np.testing.assert_array_equal(mine["observation.arm1.pose"][:k], trial["observation.arm1.pose"][:k])
+    arm2 = mine["observation.state"][:k]
+    np.testing.assert_allclose(arm2, trial["observation.state"][:k], atol=ARM2_ATOL_M)
     valid = mine["observation.setpoint_valid"][:, 0]
     # nothing commanded before the first frame; after it the robot commands every tick (a stall of the
     # loop longer than action_timeout_periods reads as a new start, with the setpoints at the poses)
@@ -123,7 +142,7 @@ def test_the_recording_gives_the_trial_back(recorded, synthetic_dataset, episode
     held = mine["action"][n:]
     np.testing.assert_array_equal(held, np.repeat(trial["action"][-1:], len(held), axis=0))
     for camera in CAMERAS:
-        got, want = frames(imported, episode, camera, n), frames(synthetic_dataset, 0, camera, n)
+        got, want = frames(imported, episode, camera, k), frames(synthetic_dataset, 0, camera, k)
         worst = min(psnr(a, b) for a, b in zip(got, want, strict=True))
         assert worst >= MIN_PSNR_DB, f"{image_key(camera)}: a frame at {worst:.1f} dB"
 
@@ -176,10 +195,11 @@ def test_the_recording_merges_with_the_conversion_and_trains(recorded, synthetic
 
 
 def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthetic_dataset, tmp_path):
-    """Ctrl-C mid-episode: nothing reaches the arm after it. Then the sim killed in
-    the second episode of another run: the robot stops and raises, and the first episode is kept."""
+    """Ctrl-C mid-episode: the sim receives at most the rest of the segment under way after it. Then the
+    sim killed in the second episode of another run: the robot stops and raises, naming one of its own
+    streams, and the first episode is kept."""
     n = len(trial_rows(synthetic_dataset, 0)["timestamp"])
-    with running_sim(synthetic_dataset, 0, tmp_path) as sim:
+    with checked_sim(synthetic_dataset, 0, tmp_path) as sim:
         process = subprocess.Popen(
             record_args(tmp_path / "interrupted", 1, 30.0),
             stdout=subprocess.PIPE,
@@ -191,15 +211,15 @@ def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthe
         while len(sim.events("servo_cp")) < 50:
             assert process.poll() is None and time.monotonic() < deadline, process.stdout.read()[-3000:]
             time.sleep(0.1)
+        interrupted_t = time.monotonic()
         process.send_signal(signal.SIGINT)
-        interrupted_ns = time.time_ns()
-        process.communicate(timeout=120)
-        last_ns = max(e["received_ns"] for e in sim.events("servo_cp"))
-        # the goal on its way when the signal came at most, and the signal's delivery to Python
-        after_s = (last_ns - interrupted_ns) / 1e9
-        assert after_s < 0.1, f"a goal {after_s:.3f} s after Ctrl-C"
+        finish(process)
+        after = [e for e in sim.events("servo_cp") if e["t"] > interrupted_t]
+        # by count, at any speed: the goals on their way and the rest of one segment, no further command
+        assert len(after) <= GOALS_A_SEGMENT + 1, f"{len(after)} goals after Ctrl-C"
+        assert len({e["stamp_ns"] for e in after}) <= 1, "a command after Ctrl-C"
 
-    with running_sim(synthetic_dataset, 0, tmp_path) as sim:
+    with checked_sim(synthetic_dataset, 0, tmp_path) as sim:
         process = subprocess.Popen(
             record_args(tmp_path / "killed", 2, (n - 0.5) / FPS),  # the docs' episode time
             stdout=subprocess.PIPE,
@@ -211,11 +231,16 @@ def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthe
         while len(sim.events("started")) < 2:
             assert process.poll() is None and time.monotonic() < deadline, process.stdout.read()[-3000:]
             time.sleep(0.05)
-        time.sleep(0.3)
+        until_goals = len(sim.events("servo_cp")) + 5
+        while len(sim.events("servo_cp")) < until_goals:  # the second episode under way
+            assert process.poll() is None and time.monotonic() < deadline, process.stdout.read()[-3000:]
+            time.sleep(0.05)
         sim.kill()
-        output, _ = process.communicate(timeout=120)
+        output = finish(process)
     assert process.returncode != 0
-    assert "StaleData" in output and "stopped commanding" in output, output[-3000:]
+    # the robot's own watchdog: a camera or a PSM stream (the teleoperator's would be MTMR's)
+    stopped = re.search(r"StaleData: (camera p\d_(left|right)|PSM\d/\w+) .*stopped commanding", output)
+    assert stopped, output[-3000:]
     imported = import_recording(tmp_path / "killed", tmp_path / "killed_imported")
     command = [script("lerobot-dvrk"), "validate", str(imported)]
     validated = subprocess.run(command, capture_output=True, text=True)

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers.ros import goal_problems, requires_ros, running_sim, state_of, until
+from helpers.ros import SimOperator, checked_sim, goal_problems, requires_ros, state_of, until
 
 pytestmark = requires_ros
 
@@ -35,10 +35,8 @@ SLOW_CAMERA_AGE_S = 5.0
 
 @pytest.fixture(scope="module")
 def sim(synthetic_dataset, tmp_path_factory):
-    with running_sim(synthetic_dataset, 0, tmp_path_factory.mktemp("sim")) as process:
+    with checked_sim(synthetic_dataset, 0, tmp_path_factory.mktemp("sim")) as process:
         yield process
-        problems = goal_problems(process.goals())
-    assert problems == [], problems[:10]
 
 
 @pytest.fixture
@@ -75,20 +73,10 @@ def robot(make_robot):
 
 @pytest.fixture
 def faults(sim, monkeypatch):
-    from lerobot_robot_dvrk.ros.sim_control import SimControl
-
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    control = SimControl(sim.domain)
-
-    def send(fault: str) -> float:
-        """Send `fault`; returns when the sim applied it (its log's monotonic time)."""
-        before = len(sim.events("fault"))
-        control.send(fault)
-        return until(lambda: sim.events("fault")[before:], f"the sim applying {fault!r}")[0]["t"]
-
-    yield send
-    send("clear")
-    control.close()
+    operator = SimOperator(sim)
+    yield operator
+    operator.close()
 
 
 def action(pose: np.ndarray) -> dict:

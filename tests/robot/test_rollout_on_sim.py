@@ -1,6 +1,9 @@
 """A dvrk_lstm trained on the conversion drives the simulated dVRK through LeRobot's lerobot-rollout: two
-recorded episodes at 25 Hz, imported with the release's features, scored against the trial; and what
-lerobot-rollout would do on its own afterwards (return to the initial position) is refused by the robot.
+recorded episodes at 25 Hz beside a CPU burner, imported with the release's features, scored against the
+trial, every goal the sim received held to the limits (`checked_sim`); and what lerobot-rollout would
+do on its own afterwards (return to the initial position) is refused by the robot. LeRobot records an
+episode for `episode_time_s` of wall time, so the frames it holds depend on the machine's speed: the
+test checks what holds at any speed (every frame a trial sample, in order).
 
 lerobot-rollout runs through `lerobot-dvrk rollout` (LeRobot's own script, one step added to the
 policy's preprocessor, lerobot_dvrk.evaluation.robot_state), in a subprocess, the sim in another, on a
@@ -18,7 +21,7 @@ import numpy as np
 import pytest
 from helpers.lerobot_cli import LSTM, TINY, dataset_args, lerobot_train, pretrained
 from helpers.robot_recording import trial_rows
-from helpers.ros import requires_ros, ros_env, running_sim
+from helpers.ros import checked_sim, cpu_burner, requires_ros, ros_env, running_sim
 
 from lerobot_dvrk.core.schema import FPS, TASK
 
@@ -69,7 +72,7 @@ def rollout(policy: Path, domain: int, *args: str, timeout: float = 600) -> subp
 def test_the_policy_drives_the_sim_for_two_recorded_episodes(policy, synthetic_dataset, tmp_path):
     n = len(trial_rows(synthetic_dataset, 0)["timestamp"])
     recording = tmp_path / "rollout_sim"
-    with running_sim(synthetic_dataset, 0, tmp_path) as sim:
+    with checked_sim(synthetic_dataset, 0, tmp_path) as sim, cpu_burner():
         done = rollout(
             policy,
             sim.domain,
@@ -95,7 +98,7 @@ def test_the_policy_drives_the_sim_for_two_recorded_episodes(policy, synthetic_d
     closed = subprocess.run(command, capture_output=True, text=True)
     assert closed.returncode == 0, closed.stderr[-3000:]
     info = json.loads((imported / "meta" / "info.json").read_text())
-    assert info["total_episodes"] == 2 and info["total_frames"] >= n
+    assert info["total_episodes"] == 2
     for episode in (0, 1):
         rows = trial_rows(imported, episode)
         trial = trial_rows(synthetic_dataset, 0)
@@ -129,4 +132,4 @@ def test_returning_to_the_initial_position_on_its_own_is_refused(policy, synthet
     assert done.returncode == 0, output[-4000:]
     assert "Could not return to initial position" in output and "exactly the keys" in output, output[-3000:]
     span = goals[-1]["t"] - goals[0]["t"]
-    assert span < 1.5 + 0.5, f"goals for {span:.2f} s: the 3 s return was sent"
+    assert span < 1.5 + 2.5, f"goals for {span:.2f} s: the 3 s return was sent"

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers.ros import goal_problems, requires_ros, running_sim, state_of, until
+from helpers.ros import SimOperator, checked_sim, requires_ros, state_of, until
 from scipy.spatial.transform import Rotation
 
 pytestmark = requires_ros
@@ -21,28 +21,17 @@ QUARTER_TURN_Z = [0.0, 0.0, 0.0, 0.0, 0.0, float(np.sin(np.pi / 4)), float(np.co
 
 @pytest.fixture(scope="module")
 def sim(synthetic_dataset, tmp_path_factory):
-    with running_sim(synthetic_dataset, 0, tmp_path_factory.mktemp("sim")) as process:
+    with checked_sim(synthetic_dataset, 0, tmp_path_factory.mktemp("sim")) as process:
         yield process
-        problems = goal_problems(process.goals())
-    assert problems == [], problems[:10]
 
 
 @pytest.fixture
 def operator(sim, monkeypatch):
     """The sim's operator: `operator("move MTMR 10 0 0")`, applied when this returns."""
-    from lerobot_robot_dvrk.ros.sim_control import SimControl
-
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    control = SimControl(sim.domain)
-
-    def send(command: str) -> None:
-        before = len(sim.events("fault"))
-        control.send(command)
-        until(lambda: len(sim.events("fault")) > before, f"the sim applying {command!r}")
-
-    yield send
-    send("clear")
-    control.close()
+    hand = SimOperator(sim)
+    yield hand
+    hand.close()
 
 
 @pytest.fixture
