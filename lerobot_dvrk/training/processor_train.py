@@ -4,8 +4,8 @@
         [--extra-state observation.arm2.setpoint,...] [--relative-actions tool] -- <lerobot-train arguments>
 
 The run is LeRobot's own lerobot-train; only the pipelines it builds for the policy get steps added
-before the normaliser, which it saves with every checkpoint (so lerobot-eval, lerobot-rollout and
-`lerobot-dvrk evaluate` run them as trained):
+(the extra state first, the others just before the normaliser), which it saves with every checkpoint
+(so lerobot-eval, lerobot-rollout and `lerobot-dvrk evaluate` run them as trained):
 
 - `--cameras`: the policy's `--policy.input_features` are arm 2's pose and these cameras (LeRobot's own
   option, written here from the dataset's features; default: every feature of the dataset);
@@ -140,6 +140,7 @@ def processors_wrapper(args: argparse.Namespace, found: dict):
             FeatureType,
             ImageCropResizeProcessorStep,
             NormalizerProcessorStep,
+            RenameObservationsProcessorStep,
             hotswap_stats,
         )
         from lerobot_policy_dvrk.processor_extra_state import ExtraStateStep, extra_state_stats
@@ -150,9 +151,11 @@ def processors_wrapper(args: argparse.Namespace, found: dict):
         )
 
         present = {type(s) for s in preprocessor.steps}
-        added = []
+        added, first = [], []
         if args.extra_state and ExtraStateStep not in present:
-            added.append(ExtraStateStep(keys=list(args.extra_state)))
+            # First of all, where an observation's vectors are still as the robot or dataset gave them:
+            # LeRobot's batch step then batches the new vector as it batches the state.
+            first.append(ExtraStateStep(keys=list(args.extra_state)))
             normalizer = next(s for s in preprocessor.steps if isinstance(s, NormalizerProcessorStep))
             normalizer.norm_map = {
                 **normalizer.norm_map,
@@ -172,7 +175,10 @@ def processors_wrapper(args: argparse.Namespace, found: dict):
             added.append(ImageCropResizeProcessorStep(resize_size=tuple(args.resize)))
         steps = list(preprocessor.steps)
         at = next(i for i, s in enumerate(steps) if isinstance(s, NormalizerProcessorStep))
-        preprocessor.steps = steps[:at] + added + steps[at:]
+        renamed = next(
+            (i + 1 for i, s in enumerate(steps) if isinstance(s, RenameObservationsProcessorStep)), 0
+        )
+        preprocessor.steps = steps[:renamed] + first + steps[renamed:at] + added + steps[at:]
         if args.relative_actions:
             if getattr(policy_cfg, "temporal_ensemble_coeff", None) is not None:
                 raise SystemExit(

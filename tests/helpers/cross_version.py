@@ -8,8 +8,9 @@ JOBS.json is a list of {"what": "dataset", "root", "repo_id", "out"} and
 `dataset` saves what LeRobotDataset reads: every column of every frame, every camera's frames decoded
 by its own reader (uint8: LeRobot's float frames are the decoded bytes / 255), every column of the
 episodes metadata and a few whole items; `actions` saves the actions a checkpoint gives, loaded as
-lerobot-eval loads it, for the first frames of episode 0 fed one control step at a time, or the
-message of the CheckpointVersionError that refused it. Each file records the LeRobot that read it.
+lerobot-eval loads it (a chunking policy's relative-action anchor held as lerobot-eval 0.7 holds it),
+for the first frames of episode 0 fed one control step at a time, or the message of the
+CheckpointVersionError that refused it. Each file records the LeRobot that read it.
 """
 
 from __future__ import annotations
@@ -72,15 +73,23 @@ def _bytes(frames: torch.Tensor) -> np.ndarray:
 def policy_actions(checkpoint: str, root: str, repo_id: str) -> dict[str, np.ndarray]:
     from lerobot_dvrk.core.lerobot_compat.datasets import LeRobotDataset
     from lerobot_dvrk.core.lerobot_compat.runtime import load_pretrained_policy
+    from lerobot_policy_dvrk import bind_chunk_anchor
 
     torch.manual_seed(0)
     policy, pre, post = load_pretrained_policy(checkpoint)
+    bind_chunk_anchor(policy, pre)  # a relative-action chunking policy serves its chunks from one anchor
     dataset = LeRobotDataset(repo_id, root=root)
     policy.reset()
     actions = []
     with torch.no_grad():
         for index in range(STEPS):
-            item = {k: v for k, v in dataset[index].items() if k in policy.config.input_features}
+            # What a robot hands over: every observation vector (a preprocessor step may read some that
+            # are not the policy's inputs), and the cameras the policy reads.
+            item = {
+                k: v
+                for k, v in dataset[index].items()
+                if k in policy.config.input_features or (k.startswith("observation.") and v.ndim == 1)
+            }
             actions.append(post(policy.select_action(pre(item)))[0].numpy())
     return {"actions": np.stack(actions)}
 

@@ -6,11 +6,16 @@ loads it and stepped on the same frames under both releases (helpers/cross_versi
 release's checkpoint acts the same under the newer; the newer's is refused by the older, with a
 CheckpointVersionError that names each field its config.json has that the older lacks
 (CONFIG_FIELDS_ADDED: `pretrained_revision` from 0.6 on, `dtype` from 0.7 on) and the releases.
+The same holds for LeRobot's ACT trained with this package's steps (relative actions, extra state,
+resize) where both releases have the relative-action pair (0.6 on).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -49,21 +54,26 @@ def actions(other_lerobot, synthetic_dataset, tmp_path_factory, request):  # noq
     checkpoints = {this: request.getfixturevalue("lstm_checkpoint")}
     finish(training)
     checkpoints[other] = pretrained(run, STEPS)
+    return _stepped_under_both(other_lerobot, checkpoints, synthetic_dataset, work)
 
-    root = str(synthetic_dataset)
+
+def _stepped_under_both(other, checkpoints: dict[str, Path], root: Path, work: Path) -> dict:
+    """{(training release, loading release): actions or refusal} of each release's checkpoint, stepped
+    in this venv and in the `other` one (side by side)."""
+    this = str(LEROBOT_VERSION)
     jobs = [
-        {"what": "actions", "checkpoint": str(path), "root": root, "repo_id": REPO_ID, "out": str(out)}
+        {"what": "actions", "checkpoint": str(path), "root": str(root), "repo_id": REPO_ID, "out": str(out)}
         for out, path in ((work / f"{trainer}.npz", path) for trainer, path in checkpoints.items())
     ]
     (work / "jobs.json").write_text(json.dumps(jobs))
-    loading = other_lerobot.start(Path(cross_version.__file__), work / "jobs.json", cwd=work)
+    loading = other.start(Path(cross_version.__file__), work / "jobs.json", cwd=work)
     found = {}
     for job, trainer in zip(jobs, checkpoints, strict=True):
         cross_version.run_job({**job, "out": str(work / f"{trainer}_here.npz")})
         found[trainer, this] = _load(work / f"{trainer}_here.npz", this)
     finish(loading)
     for trainer in checkpoints:
-        found[trainer, other] = _load(work / f"{trainer}.npz", other)
+        found[trainer, other.version] = _load(work / f"{trainer}.npz", other.version)
     return found
 
 
@@ -103,3 +113,72 @@ def test_the_newer_releases_checkpoint_is_refused_by_the_older_naming_each_new_f
         assert f"{field} (added in LeRobot {release})" in message
     latest = max(added.values(), key=Version)
     assert f"saved with LeRobot >= {latest}" in message and f"installed LeRobot {older}" in message
+
+
+ACT = (
+    "-m",
+    "lerobot_dvrk.training.processor_train",
+    "--cameras=p2_left",
+    "--resize=32,40",
+    "--extra-state=observation.arm2.setpoint",
+    "--relative-actions=tool",
+    "--",
+    "--policy.type=act",
+    "--policy.pretrained_backbone_weights=null",
+    "--policy.dim_model=16",
+    "--policy.n_heads=2",
+    "--policy.dim_feedforward=32",
+    "--policy.n_encoder_layers=1",
+    "--policy.n_decoder_layers=1",
+    "--policy.chunk_size=6",
+    "--policy.n_action_steps=3",
+)
+"""LeRobot's ACT with this package's steps (extra state, resize, relative actions): its processors'
+saved steps cross releases too. Chunks of 3 served from one anchor over the 12 control steps."""
+RELATIVE_SINCE = Version("0.6")
+"""The first LeRobot with a relative/absolute action pair to build on (docs/policies.md)."""
+
+
+def _start_act_training(python: Path, release: str, root: Path, run: Path, cwd: Path) -> subprocess.Popen:
+    """lerobot-train of ACT with this package's steps, in the venv of `python` (LeRobot `release`)."""
+    args = [*ACT, "--policy.device=cpu", *dataset_args(root), f"--steps={STEPS}", f"--output_dir={run}"]
+    args += [a for a in tiny_args(release) if not a.startswith("--policy.image_size")]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    return subprocess.Popen(
+        [str(python), *args], cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+@pytest.fixture(scope="module")
+def act_actions(other_lerobot, synthetic_dataset, tmp_path_factory):  # noqa: F811 (fixture)
+    """{(training release, loading release): the actions of a relative ACT, or the refusal's message}."""
+    this, other = str(LEROBOT_VERSION), other_lerobot.version
+    if min(Version(this), Version(other)) < RELATIVE_SINCE:
+        pytest.skip(f"relative actions need LeRobot >= {RELATIVE_SINCE} on both sides ({this}, {other})")
+    work = tmp_path_factory.mktemp("cross_version_act")
+    runs = {release: work / f"act_{release}" for release in (this, other)}
+    pythons = {this: Path(sys.executable), other: other_lerobot.python}
+    for release in (other, this):  # one after the other: two trainings would share two cores
+        finish(_start_act_training(pythons[release], release, synthetic_dataset, runs[release], work))
+    checkpoints = {release: pretrained(run, STEPS) for release, run in runs.items()}
+    return _stepped_under_both(other_lerobot, checkpoints, synthetic_dataset, work)
+
+
+def test_a_relative_act_of_the_older_release_acts_the_same_under_the_newer(act_actions):
+    older, newer = _older_newer(act_actions)
+    for version in (older, newer):
+        own = act_actions[version, version]
+        assert isinstance(own, np.ndarray) and own.shape == (cross_version.STEPS, 7), own
+    assert isinstance(act_actions[older, newer], np.ndarray), act_actions[older, newer]
+    np.testing.assert_allclose(act_actions[older, newer], act_actions[older, older], rtol=0, atol=1e-6)
+    moved = np.abs(np.diff(act_actions[older, older][:, :3], axis=0)).max()
+    assert moved > 1e-7  # new chunks start from new measured poses: the comparison is not of constants
+
+
+def test_a_relative_act_of_the_newer_release_is_refused_by_the_older_naming_each_new_field(act_actions):
+    older, newer = _older_newer(act_actions)
+    message = act_actions[newer, older]
+    assert isinstance(message, str), f"a checkpoint of LeRobot {newer} loaded in {older}: update the docs"
+    for field, release in CONFIG_FIELDS_ADDED.items():
+        if Version(older) < Version(release) <= Version(newer):
+            assert f"{field} (added in LeRobot {release})" in message
