@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 from helpers import cross_version
 from helpers.lerobot_cli import LSTM, REPO_ID, dataset_args, pretrained, tiny_args
+from helpers.lerobot_policies import relative_act
 from helpers.other_lerobot import finish, other_lerobot  # noqa: F401 (fixture)
 from packaging.version import Version
 
@@ -115,24 +116,7 @@ def test_the_newer_releases_checkpoint_is_refused_by_the_older_naming_each_new_f
     assert f"saved with LeRobot >= {latest}" in message and f"installed LeRobot {older}" in message
 
 
-ACT = (
-    "-m",
-    "lerobot_dvrk.training.processor_train",
-    "--cameras=p2_left",
-    "--resize=32,40",
-    "--extra-state=observation.arm2.setpoint",
-    "--relative-actions=tool",
-    "--",
-    "--policy.type=act",
-    "--policy.pretrained_backbone_weights=null",
-    "--policy.dim_model=16",
-    "--policy.n_heads=2",
-    "--policy.dim_feedforward=32",
-    "--policy.n_encoder_layers=1",
-    "--policy.n_decoder_layers=1",
-    "--policy.chunk_size=6",
-    "--policy.n_action_steps=3",
-)
+ACT = (*relative_act("--extra-state=observation.arm2.setpoint", chunk_size=6), "--policy.n_action_steps=3")
 """LeRobot's ACT with this package's steps (extra state, resize, relative actions): its processors'
 saved steps cross releases too. Chunks of 3 served from one anchor over the 12 control steps."""
 RELATIVE_SINCE = Version("0.6")

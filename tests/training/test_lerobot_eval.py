@@ -15,7 +15,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers.lerobot_cli import run_script, train_tiny
+from helpers.lerobot_cli import dataset_args, pretrained, run_script, tiny_args, train_tiny
+from helpers.lerobot_policies import relative_act
 from packaging.version import Version
 
 from lerobot_dvrk.core.lerobot_compat import LEROBOT_VERSION
@@ -89,3 +90,36 @@ def test_a_calibrated_policy_gets_its_cameras_pose_from_the_replay_env(synthetic
     info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
     (recorded,) = [e["metrics"] for task in info["per_task"] for e in task["metrics"]["per_episode"]]
     assert recorded["trial"] == 4 and recorded["policy/AvgPE_mm"] > 0
+
+
+RELATIVE_ACT = relative_act(chunk_size=4)
+HOLDS_THE_ANCHOR_SINCE = Version("0.7")
+"""The first lerobot-eval that holds a relative-action policy's anchor while a chunk is served."""
+
+
+@pytest.mark.skipif(Version("0.6") > LEROBOT_VERSION, reason="relative actions from LeRobot 0.6 on")
+def test_lerobot_eval_scores_a_relative_act_on_the_replay_env(synthetic_dataset, tmp_path):
+    """LeRobot's ACT trained on motions from the measured pose, run by lerobot-eval as it is: chunks of 2
+    served from one anchor where lerobot-eval holds it (0.7), a new chunk every step before."""
+    n_action_steps = 2 if LEROBOT_VERSION >= HOLDS_THE_ANCHOR_SINCE else 1
+    run = tmp_path / "act"
+    tiny = [a for a in tiny_args() if not a.startswith("--policy.image_size")]
+    run_script(
+        sys.executable,
+        *RELATIVE_ACT,
+        f"--policy.n_action_steps={n_action_steps}",
+        "--policy.device=cpu",
+        *dataset_args(synthetic_dataset),
+        *tiny,
+        "--steps=1",
+        f"--output_dir={run}",
+        cwd=tmp_path,
+    )
+    metrics = tmp_path / "episodes.jsonl"
+    args = eval_args(
+        pretrained(run, 1), synthetic_dataset, tmp_path / "eval", f"--env.metrics_path={metrics}"
+    )
+    run_script(LEROBOT_EVAL, *args, cwd=tmp_path)
+    episode = json.loads(metrics.read_text().splitlines()[0])
+    scored = episode["metrics"]["policy"]
+    assert episode["trial"] == 4 and 0 < scored["AvgPE_mm"] < 5  # motions from the pose: millimetres at most
