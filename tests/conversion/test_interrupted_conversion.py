@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import random
 import shutil
 import signal
 import subprocess
@@ -48,24 +47,37 @@ def _convert_cmd(raw: Path, root: Path, *extra: str) -> list[str]:
     ]
 
 
-@pytest.mark.slow
-def test_sigkill_during_encoding_then_resume(synthetic_raw, synthetic_dataset, tmp_path):
-    root = tmp_path / "killed"
-    work = tmp_path / f".{root.name}.work"
+def _kill_during_encoding(raw: Path, root: Path) -> bool:
+    """Start a conversion into `root` and SIGKILL it, encoders included, the moment its first video is on
+    disk; False when it finished first (the poll missed every video), whatever the machine's speed."""
+    work = root.with_name(f".{root.name}.work")
     proc = subprocess.Popen(
-        _convert_cmd(synthetic_raw, root),
+        _convert_cmd(raw, root),
         start_new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    deadline = time.monotonic() + 120
-    while not list((work / "episodes").glob("*/*.mp4")) and time.monotonic() < deadline:
-        assert proc.poll() is None, "conversion ended before it started encoding"
-        time.sleep(0.05)
-    time.sleep(random.uniform(0.0, 1.5))  # a random moment during encoding
-    os.killpg(proc.pid, signal.SIGKILL)
+    deadline = time.monotonic() + 600  # a guard against a hang only
+    while not list((work / "episodes").glob("*/*.mp4")) and proc.poll() is None:
+        assert time.monotonic() < deadline, "the conversion wrote no video"
+        time.sleep(0.01)
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert not root.exists() or validate_dataset(root).problems == []  # untouched or complete
+    return not root.exists()
+
+
+@pytest.mark.slow
+def test_sigkill_during_encoding_then_resume(synthetic_raw, synthetic_dataset, tmp_path):
+    for attempt in range(3):
+        root = tmp_path / f"killed{attempt}"
+        if _kill_during_encoding(synthetic_raw, root):
+            break
+        assert validate_dataset(root).problems == []  # it finished before the kill: complete
+    else:
+        pytest.fail("the conversion finished before its first video was seen, three times")
+    work = root.with_name(f".{root.name}.work")
+    assert work.exists()  # the output untouched, the work kept for --resume
 
     subprocess.run(
         _convert_cmd(synthetic_raw, root, "--resume"), check=True, capture_output=True, timeout=600
