@@ -83,7 +83,7 @@ def main() -> int:
             outcome = f"stopped: {err}"
         output = (Path(work) / "bench" / f"trial_{trial:02d}" / "rollout.log").read_text()
         rate = sim_rate(log)
-    stops = sorted(set(STOPPED.findall(output)))
+    stops = [line.strip() for line in output.splitlines() if STOPPED.search(line)][-3:]
     n = data.length(trial)
     hz = rate["commands"] / rate["span_s"] if rate["span_s"] > 0 else 0.0
     print(f"policy: {args.policy or 'dvrk_lstm at the recipe settings, freshly initialised'}")

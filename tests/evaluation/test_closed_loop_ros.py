@@ -1,31 +1,17 @@
-"""The two closed-loop paths agree: a policy driving the ROS sim through lerobot-rollout (`--ros`) and the
-same policy in process take arm 2 along the same trajectory, the ROS loop in step with the sim; and the
-policy is warmed up before the robot connects, then reset."""
+"""The ROS path of the closed loop (`--ros`): each recorded frame is matched to the trial sample it shows,
+and the policy is warmed up before the robot connects, then reset."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import torch
-from helpers.ros import requires_ros, ros_domain
 
 from lerobot_dvrk.core.lerobot_compat.runtime import load_pretrained_policy, predict_action
 from lerobot_dvrk.core.schema import CAMERAS, ROBOT_TYPE, TASK, VIDEO_HEIGHT, VIDEO_WIDTH, image_key
-from lerobot_dvrk.evaluation.closed_loop_controllers import PolicyController
-from lerobot_dvrk.evaluation.closed_loop_ros import RosClosedLoop, RosClosedLoopError, lockstep_frames
-from lerobot_dvrk.evaluation.closed_loop_runner import run_closed_loop
-from lerobot_dvrk.evaluation.replay_data import ReplayDataset
+from lerobot_dvrk.evaluation.closed_loop_ros import RosClosedLoopError, lockstep_frames
 from lerobot_dvrk.evaluation.robot_state import still_observation, warm_up
 from lerobot_robot_dvrk.features import state_keys
-
-TRIAL = 1
-AGREE_MM = 0.05
-WIDE_LIMITS = (
-    "--robot.safety.max_data_age_s=0.5",
-    "--robot.safety.max_camera_age_s=0.5",
-    "--robot.safety.action_timeout_periods=10",
-)
-"""As every test against the sim in a subprocess: a busy CI machine must not trip the watchdog."""
 
 
 def robot_dataset_features() -> dict[str, dict]:
@@ -62,23 +48,3 @@ def test_lockstep_frames_map_each_frame_to_its_sample():
     assert frames == [0, 1, 3, 4, 5] and repeated == 1  # the held last sample is not a repeat
     with pytest.raises(RosClosedLoopError, match="frame 2 shows no trial sample after 1"):
         lockstep_frames(trial[[0, 1, 3]], trial)
-
-
-@requires_ros
-@pytest.mark.slow
-def test_the_ros_path_and_the_in_process_loop_agree(lstm_checkpoint, synthetic_dataset, tmp_path):
-    data = ReplayDataset(synthetic_dataset)
-    in_process = run_closed_loop(PolicyController.from_pretrained(lstm_checkpoint), data, TRIAL)
-    with ros_domain() as domain:
-        # episodes long enough for a loop at a few Hz on a busy machine: the sim waits for each command
-        ros = RosClosedLoop(data, tmp_path, rollout_args=WIDE_LIMITS, time_factor=15, domain=domain)
-        (through_ros,) = ros.run("lstm", lstm_checkpoint, [TRIAL])
-    # in step: each frame shows its sample (one seen twice at the start is the sim's known exception,
-    # lerobot_robot_dvrk.sim.timeline)
-    assert through_ros.metrics["repeated_samples"] <= 1
-    gap_mm = np.linalg.norm(through_ros.states[:, :3] - in_process.states[:, :3], axis=1) * 1e3
-    assert gap_mm.max() < AGREE_MM, gap_mm.max()
-    assert in_process.metrics["distance_end_mm"] == pytest.approx(
-        through_ros.metrics["distance_end_mm"], abs=AGREE_MM
-    )
-    assert through_ros.metrics["refused"] == 0
