@@ -100,7 +100,7 @@ MISTAKES = [  # (command line, exit code, what the line must name); run in `tree
     ("train", 2, ["no lerobot-train arguments", "after --"]),
     ("train -- --dataset.root=raw --policy.type=dvrk_lstm", 2, ["raw is not a LeRobot dataset"]),
     ("reproduce", 2, ["give --raw-dir or --dataset.root"]),
-    ("reproduce --dataset.root fake_ds --experiments 6", 2, ["no experiment 6", "1-5"]),
+    ("reproduce --dataset.root fake_ds --experiments 99", 2, ["no experiment 99", "choose from 1-"]),
     pytest.param(
         "reproduce --dataset.root fake_ds --preset tiny --runs nope",
         2,
