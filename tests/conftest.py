@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from lerobot_dvrk.core.thread_scheduling import current_scheduling, restore_scheduling
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -51,3 +53,20 @@ def lstm_checkpoint(synthetic_dataset, tmp_path_factory) -> Path:
     from helpers.lerobot_cli import LSTM, train_tiny
 
     return train_tiny(synthetic_dataset, tmp_path_factory.mktemp("lstm") / "run", *LSTM)
+
+
+SCHEDULING = current_scheduling()
+"""The test process's thread scheduling as it started. LeRobot's own recording encodes in process, and
+SVT-AV1 turns the encoding thread real-time when run as root (lerobot_dvrk.core.thread_scheduling): every
+process the suite started afterwards would inherit it and could starve the machine. Each test's set-up,
+call and tear-down (fixtures of any scope included) gives it back."""
+
+
+def _give_back_scheduling():
+    yield
+    restore_scheduling(SCHEDULING)
+
+
+pytest_runtest_setup = pytest.hookimpl(wrapper=True)(_give_back_scheduling)
+pytest_runtest_call = pytest.hookimpl(wrapper=True)(_give_back_scheduling)
+pytest_runtest_teardown = pytest.hookimpl(wrapper=True)(_give_back_scheduling)

@@ -20,6 +20,7 @@ import av
 import numpy as np
 
 from lerobot_dvrk.core.lerobot_compat.formats import encoder_options
+from lerobot_dvrk.core.thread_scheduling import keep_thread_scheduling
 from lerobot_dvrk_conversion.errors import RawDataError
 
 
@@ -132,12 +133,16 @@ class VideoWriter:
         frame.pict_type = av.video.frame.PictureType.NONE
         frame.time_base = self._time_base
         frame.pts = self.frames_written
-        for packet in self._stream.encode(frame):
+        with keep_thread_scheduling():  # the encoder opens at the first frame (thread_scheduling)
+            packets = self._stream.encode(frame)
+        for packet in packets:
             self._container.mux(packet)
         self.frames_written += 1
 
     def close(self) -> None:
-        for packet in self._stream.encode():
+        with keep_thread_scheduling():
+            packets = self._stream.encode()
+        for packet in packets:
             self._container.mux(packet)
         self._container.close()
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import threading
 from fractions import Fraction
 
 import av
@@ -10,6 +12,7 @@ import pytest
 
 from lerobot_dvrk.core.lerobot_compat.formats import VCODECS
 from lerobot_dvrk.core.schema import FPS
+from lerobot_dvrk.core.thread_scheduling import current_scheduling, keep_thread_scheduling
 from lerobot_dvrk_conversion.video_io import (
     VideoWriter,
     concatenate,
@@ -126,3 +129,48 @@ def test_a_real_trial_decodes_from_its_first_samples_keyframe_as_in_full(real_ra
     assert 0 < decoded[0][0] <= 92 and decoded[-1][0] == len(full) - 1
     for i, frame in decoded[:: len(decoded) // 7]:
         np.testing.assert_array_equal(frame.to_ndarray(format="rgb24"), full[i])
+
+
+def _in_a_thread(work) -> None:
+    """Run `work` in a new thread (whose scheduling a test may change without touching the suite's)."""
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            work()
+        except BaseException as err:  # noqa: BLE001 - re-raised in the test's thread
+            errors.append(err)
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    thread.join()
+    if errors:
+        raise errors[0]
+
+
+@pytest.mark.parametrize("vcodec", VCODECS)
+def test_encoding_leaves_the_threads_scheduling_as_it_was(vcodec, tmp_path):
+    """SVT-AV1 makes the encoding thread real-time when it may (as root): the writer gives it back."""
+
+    def encode() -> None:
+        before = current_scheduling()
+        with VideoWriter(tmp_path / "v.mp4", 64, 48, FPS, vcodec) as writer:
+            writer.write(np.zeros((48, 64, 3), dtype=np.uint8))
+            assert current_scheduling() == before
+        assert current_scheduling() == before
+
+    _in_a_thread(encode)
+
+
+def test_a_thread_made_real_time_inside_the_block_is_given_its_scheduling_back():
+    if os.geteuid() != 0:
+        pytest.skip("only root may make a thread real-time")
+
+    def work() -> None:
+        before = current_scheduling()
+        with keep_thread_scheduling():
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+            assert current_scheduling() == (os.SCHED_FIFO, 1)
+        assert current_scheduling() == before
+
+    _in_a_thread(work)
