@@ -135,6 +135,7 @@ class SimProcess:
     def __init__(self, dataset: Path, episode: int, domain: int, log: Path, *args: str):
         self.domain = domain
         self.log = log
+        self.killed = False
         command = [sys.executable, "-m", "lerobot_dvrk.cli", "sim", "--dataset.root", str(dataset)]
         command += ["--episode", str(episode), "--domain-id", str(domain), "--log", str(log), *args]
         self.output = log.with_suffix(".out")
@@ -167,7 +168,8 @@ class SimProcess:
         return [e for e in self.events("servo_cp") if e["stamp_ns"] >= since_ns]
 
     def kill(self) -> None:
-        """The sim gone at once, as a crash or a pulled cable."""
+        """The sim gone at once, as a crash or a pulled cable (it prints no summary then)."""
+        self.killed = True
         self.process.kill()
         self.process.wait(timeout=10)
 
@@ -229,6 +231,8 @@ def checked_sim(dataset: Path, episode: int, folder: Path, *args: str) -> Iterat
         yield sim
         problems = goal_problems(sim.goals())
     assert problems == [], problems[:10]
+    if sim.killed:  # its log holds every goal it received until then, checked above
+        return
     summary = [line for line in sim.output.read_text().splitlines() if line.startswith("sim served")]
     assert summary and "(0 beyond the cap)" in summary[-1], summary
 

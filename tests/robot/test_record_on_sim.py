@@ -129,7 +129,13 @@ def test_the_recording_gives_the_trial_back(recorded, synthetic_dataset, episode
     mine, trial = trial_rows(imported, episode), trial_rows(synthetic_dataset, 0)
     k = min(n, len(mine["timestamp"]))  # the whole trial unless the machine ran below a third of 25 Hz
     np.testing.assert_array_equal(mine["action"][:k], trial["action"][:k])
-    np.testing.assert_array_equal(mine["observation.arm1.pose"][:k], trial["observation.arm1.pose"][:k])
+    # arm 1 as the robot knew it at each frame: the trial's sample of that frame, or, where the robot's
+    # kinematics reader had not yet taken the message published just before the frame (a loaded
+    # machine), the sample before it; never a later one
+    arm1, recorded_arm1 = mine["observation.arm1.pose"][:k], trial["observation.arm1.pose"]
+    current = np.all(arm1 == recorded_arm1[:k], axis=1)
+    previous = np.all(arm1[1:] == recorded_arm1[: k - 1], axis=1)
+    assert current[0] and np.all(current[1:] | previous), np.flatnonzero(~current)
     arm2 = mine["observation.state"][:k]
     np.testing.assert_allclose(arm2, trial["observation.state"][:k], atol=ARM2_ATOL_M)
     valid = mine["observation.setpoint_valid"][:, 0]

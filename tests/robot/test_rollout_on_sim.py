@@ -72,7 +72,9 @@ def rollout(policy: Path, domain: int, *args: str, timeout: float = 600) -> subp
 def test_the_policy_drives_the_sim_for_two_recorded_episodes(policy, synthetic_dataset, tmp_path):
     n = len(trial_rows(synthetic_dataset, 0)["timestamp"])
     recording = tmp_path / "rollout_sim"
-    with checked_sim(synthetic_dataset, 0, tmp_path) as sim, cpu_burner():
+    # the sim rewinds after a second without commands, and the reset between the episodes is longer:
+    # a hiccup of the loop beside the burner does not read as the end of an episode
+    with checked_sim(synthetic_dataset, 0, tmp_path, "--restart-after", "1.0") as sim, cpu_burner():
         done = rollout(
             policy,
             sim.domain,
@@ -83,7 +85,7 @@ def test_the_policy_drives_the_sim_for_two_recorded_episodes(policy, synthetic_d
             f"--dataset.root={recording}",
             "--dataset.num_episodes=2",
             f"--dataset.episode_time_s={(n - 0.5) / FPS:.2f}",
-            "--dataset.reset_time_s=0.5",
+            "--dataset.reset_time_s=3",
             f"--dataset.fps={FPS}",
             "--dataset.push_to_hub=false",
             "--dataset.rgb_encoder.vcodec=h264",

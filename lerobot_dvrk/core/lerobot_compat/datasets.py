@@ -22,7 +22,7 @@ from lerobot.datasets.compute_stats import (
 )
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.datasets.utils import INFO_PATH, create_lerobot_dataset_card
-from lerobot.datasets.video_utils import get_video_info
+from lerobot.datasets.video_utils import _default_decoder_cache, get_video_info
 from lerobot.utils.constants import HF_LEROBOT_HOME
 
 try:  # LeRobot >= 0.6
@@ -173,7 +173,17 @@ def decode_episode_frames(
     No supported release has a public batched per-episode decode; `_query_videos` is what an item
     query uses and applies the episode's offset inside the concatenated mp4.
     """
-    frames = _reader(dataset)._query_videos({video_key: list(timestamps)}, episode_index)[video_key]
+    query = {video_key: list(timestamps)}
+    try:
+        frames = _reader(dataset)._query_videos(query, episode_index)[video_key]
+    except RuntimeError:
+        # LeRobot keeps one torchcodec decoder per file for the whole process (video_utils'
+        # _default_decoder_cache). Under LeRobot 0.4.4 such a shared decoder was seen to fail a seek
+        # ("Could not push packet to decoder: Invalid data found when processing input") on frames a
+        # fresh decoder reads from the same file: decode once more with fresh decoders, and let a
+        # second failure (a damaged file) propagate.
+        _default_decoder_cache.clear()
+        frames = _reader(dataset)._query_videos(query, episode_index)[video_key]
     return frames.unsqueeze(0) if frames.dim() == 3 else frames  # LeRobot squeezes a single timestamp
 
 
