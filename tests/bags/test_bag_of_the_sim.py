@@ -19,7 +19,7 @@ from helpers.conversion_checks import frames, psnr
 from helpers.ros import requires_ros, running_sim
 
 from lerobot_dvrk.core.lerobot_compat import formats
-from lerobot_dvrk.core.schema import ACTION, ARM1_POSE, ARM1_SETPOINT, STATE, image_key
+from lerobot_dvrk.core.schema import ACTION, ARM1_POSE, ARM1_SETPOINT, SETPOINT, STATE, image_key
 from lerobot_dvrk_conversion.bags.convert import convert_bags
 from lerobot_dvrk_conversion.bags.settings import BagSettings
 
@@ -140,8 +140,15 @@ def test_a_bag_recorded_from_the_sim_converts_back_to_its_trial(synthetic_datase
     # it: a command for t+1 read at the next frame's grid time may already be the answer to the next
     # frame (where the grid waits for late frames), and a message the recorder lost on a loaded machine
     # is held over from the sample before.
+    # A command read before the sim showed the second sample is the one in force at the first: the
+    # setpoint of sample 0, "the command of sample -1".
+    first_setpoint = {"command.arm1.pose": theirs[ARM1_SETPOINT][:1]}
+    first_setpoint[ACTION] = np.stack(trial_rows[SETPOINT].to_numpy())[:1].astype(np.float64)
     for key in (ARM1_SETPOINT, "command.arm1.pose", ACTION):
-        held = _trial_sample_of(ours[key], theirs[key], key)
+        if key == ARM1_SETPOINT:
+            held = _trial_sample_of(ours[key], theirs[key], key)
+        else:
+            held = _trial_sample_of(ours[key], np.concatenate([first_setpoint[key], theirs[key]]), key) - 1
         assert set((held - shown).tolist()) <= {-1, 0, 1} and (np.diff(held) >= 0).all(), key
     assert np.abs(ours[STATE][:, :3] - theirs[STATE][shown, :3]).max() < 2e-3  # the sim's model of arm 2
     for camera in RECORDED_CAMERAS:

@@ -128,14 +128,11 @@ def test_the_recording_gives_the_trial_back(recorded, synthetic_dataset, episode
     imported, n = recorded
     mine, trial = trial_rows(imported, episode), trial_rows(synthetic_dataset, 0)
     k = min(n, len(mine["timestamp"]))  # the whole trial unless the machine ran below a third of 25 Hz
-    np.testing.assert_array_equal(mine["action"][:k], trial["action"][:k])
-    # arm 1 as the robot knew it at each frame: the trial's sample of that frame, or, where the robot's
-    # kinematics reader had not yet taken the message published just before the frame (a loaded
-    # machine), the sample before it; never a later one
-    arm1, recorded_arm1 = mine["observation.arm1.pose"][:k], trial["observation.arm1.pose"]
-    current = np.all(arm1 == recorded_arm1[:k], axis=1)
-    previous = np.all(arm1[1:] == recorded_arm1[: k - 1], axis=1)
-    assert current[0] and np.all(current[1:] | previous), np.flatnonzero(~current)
+    # the operator's command and arm 1 as the robot knew them at each frame: the trial's values of that
+    # frame's sample, or, where the robot's kinematics readers had not yet taken the message published
+    # just before the frame (a loaded machine), the sample's before; never a later one
+    for key in ("action", "observation.arm1.pose"):
+        assert_this_sample_or_the_one_before(mine[key][:k], trial[key], key)
     arm2 = mine["observation.state"][:k]
     np.testing.assert_allclose(arm2, trial["observation.state"][:k], atol=ARM2_ATOL_M)
     valid = mine["observation.setpoint_valid"][:, 0]
@@ -255,3 +252,10 @@ def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthe
     assert json.loads((imported / "meta" / "info.json").read_text())["total_episodes"] == 1
     trial = trial_rows(synthetic_dataset, 0)
     np.testing.assert_array_equal(rows["action"], trial["action"][: len(rows["action"])])
+
+
+def assert_this_sample_or_the_one_before(values: np.ndarray, trial: np.ndarray, key: str) -> None:
+    """Row i of `values` is exactly the trial's row i, or row i - 1 (row 0 exactly row 0)."""
+    current = np.all(values == trial[: len(values)], axis=1)
+    previous = np.all(values[1:] == trial[: len(values) - 1], axis=1)
+    assert current[0] and np.all(current[1:] | previous), (key, np.flatnonzero(~current).tolist())

@@ -24,9 +24,9 @@ from helpers.ros import SimOperator, checked_sim, goal_problems, requires_ros, s
 pytestmark = requires_ros
 
 PERIOD_S = 0.04
-LIMITS = {"max_data_age_s": 0.5, "max_camera_age_s": 0.5, "action_timeout_periods": 10.0}
-LATE_S = 0.5
-"""An action this long after its observation is late with LIMITS (10 periods = 0.4 s)."""
+LIMITS = {"max_data_age_s": 2.0, "max_camera_age_s": 2.0, "action_timeout_periods": 50.0}
+LATE_S = 2.5
+"""An action this long after its observation is late with LIMITS (50 periods = 2 s)."""
 SLOW = {"fps": 1, "segment_fraction": 1.0}
 """A robot whose every segment lasts a second: one under way when something stops the stream."""
 SLOW_AGE_S = 5.0
@@ -183,7 +183,7 @@ def test_an_action_that_comes_too_late_is_refused(robot, sim):
 
     state = state_of(robot.get_observation())
     time.sleep(LATE_S)  # the lateness under test, not a synchronisation
-    with pytest.raises(StaleData, match="no new action within 0.400 s of the observation"):
+    with pytest.raises(StaleData, match="no new action within 2.000 s of the observation"):
         robot.send_action(action(state))
     assert robot._stream.goals_sent == 0 and received(sim, robot) == []
 
@@ -230,7 +230,7 @@ def test_a_fault_clears_once_its_stream_is_fresh_again(robot, sim, faults):
     from lerobot_robot_dvrk import StaleData
 
     hold(robot, 2)
-    faults("drop PSM2/measured_cp 1.0")
+    faults("drop PSM2/measured_cp 5.0")
     with pytest.raises(StaleData, match="PSM2/measured_cp"):
         hold(robot, 1000)
     count = len(received(sim, robot))

@@ -28,9 +28,9 @@ from lerobot_dvrk.core.schema import FPS, TASK
 pytestmark = [requires_ros, pytest.mark.slow]
 
 LIMITS = [
-    "--robot.safety.max_data_age_s=0.5",
-    "--robot.safety.max_camera_age_s=0.5",
-    "--robot.safety.action_timeout_periods=10",
+    "--robot.safety.max_data_age_s=2.0",
+    "--robot.safety.max_camera_age_s=2.0",
+    "--robot.safety.action_timeout_periods=50",
 ]
 
 

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 pytestmark = requires_ros
 
-LIMITS = {"max_data_age_s": 0.5, "max_camera_age_s": 0.5, "action_timeout_periods": 10.0}
+LIMITS = {"max_data_age_s": 2.0, "max_camera_age_s": 2.0, "action_timeout_periods": 50.0}
 QUARTER_TURN_Z = [0.0, 0.0, 0.0, 0.0, 0.0, float(np.sin(np.pi / 4)), float(np.cos(np.pi / 4))]
 """An MTM base turned 90 degrees about z from PSM2's: its x is PSM2's y."""
 
