@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_dvrk.core.thread_scheduling import current_scheduling, restore_scheduling
+from lerobot_dvrk.core.thread_scheduling import make_every_thread_ordinary
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,18 +55,16 @@ def lstm_checkpoint(synthetic_dataset, tmp_path_factory) -> Path:
     return train_tiny(synthetic_dataset, tmp_path_factory.mktemp("lstm") / "run", *LSTM)
 
 
-SCHEDULING = current_scheduling()
-"""The test process's thread scheduling as it started. LeRobot's own recording encodes in process, and
-SVT-AV1 turns the encoding thread real-time when run as root (lerobot_dvrk.core.thread_scheduling): every
-process the suite started afterwards would inherit it and could starve the machine. Each test's set-up,
-call and tear-down (fixtures of any scope included) gives it back."""
-
-
-def _give_back_scheduling():
+def _ordinary_threads():
+    """After each test's set-up, call and tear-down (fixtures of any scope included), every thread of the
+    test process runs with ordinary scheduling again. LeRobot's own recording encodes in process, and
+    SVT-AV1 turns the encoding thread real-time when run as root (lerobot_dvrk.core.thread_scheduling):
+    the threads and processes started afterwards would inherit it, and a real-time thread that
+    busy-waits (a torch worker, say) starves the machine."""
     yield
-    restore_scheduling(SCHEDULING)
+    make_every_thread_ordinary()
 
 
-pytest_runtest_setup = pytest.hookimpl(wrapper=True)(_give_back_scheduling)
-pytest_runtest_call = pytest.hookimpl(wrapper=True)(_give_back_scheduling)
-pytest_runtest_teardown = pytest.hookimpl(wrapper=True)(_give_back_scheduling)
+pytest_runtest_setup = pytest.hookimpl(wrapper=True)(_ordinary_threads)
+pytest_runtest_call = pytest.hookimpl(wrapper=True)(_ordinary_threads)
+pytest_runtest_teardown = pytest.hookimpl(wrapper=True)(_ordinary_threads)

@@ -41,3 +41,21 @@ def keep_thread_scheduling() -> Iterator[None]:
         yield
     finally:
         restore_scheduling(saved)
+
+
+def make_every_thread_ordinary() -> int:
+    """Give every thread of this process that runs real-time (an encoder's own, or one started by a
+    thread that was) ordinary scheduling back; returns how many were changed. Linux only (elsewhere 0)."""
+    tasks = "/proc/self/task"
+    if not hasattr(os, "sched_setscheduler") or not os.path.isdir(tasks):
+        return 0
+    changed = 0
+    for name in os.listdir(tasks):
+        tid = int(name)
+        try:
+            if os.sched_getscheduler(tid) in (os.SCHED_FIFO, os.SCHED_RR):
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+                changed += 1
+        except (ProcessLookupError, PermissionError):  # the thread ended meanwhile
+            continue
+    return changed

@@ -12,7 +12,11 @@ import pytest
 
 from lerobot_dvrk.core.lerobot_compat.formats import VCODECS
 from lerobot_dvrk.core.schema import FPS
-from lerobot_dvrk.core.thread_scheduling import current_scheduling, keep_thread_scheduling
+from lerobot_dvrk.core.thread_scheduling import (
+    current_scheduling,
+    keep_thread_scheduling,
+    make_every_thread_ordinary,
+)
 from lerobot_dvrk_conversion.video_io import (
     VideoWriter,
     concatenate,
@@ -174,3 +178,24 @@ def test_a_thread_made_real_time_inside_the_block_is_given_its_scheduling_back()
         assert current_scheduling() == before
 
     _in_a_thread(work)
+
+
+def test_every_real_time_thread_of_the_process_is_made_ordinary():
+    if os.geteuid() != 0:
+        pytest.skip("only root may make a thread real-time")
+    made_real_time, checked = threading.Event(), threading.Event()
+    seen: list[tuple[int, int] | None] = []
+
+    def real_time_thread() -> None:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        made_real_time.set()
+        checked.wait(timeout=60)
+        seen.append(current_scheduling())
+
+    thread = threading.Thread(target=real_time_thread)
+    thread.start()
+    made_real_time.wait(timeout=60)
+    assert make_every_thread_ordinary() == 1
+    checked.set()
+    thread.join()
+    assert seen == [(os.SCHED_OTHER, 0)]
