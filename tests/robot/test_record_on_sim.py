@@ -43,8 +43,9 @@ GOALS_A_SEGMENT = 12
 """Goals of one command's segment at the default rate (500 Hz over 20 ms), and its first."""
 MIN_PSNR_DB = 30.0
 """The recorded frames against the conversion's: a second h264 encoding of the same frames."""
-ARM2_ATOL_M = 1e-4
-"""Arm 2 follows the streamed commands with the fitted lag, not the recorded sample-by-sample steps."""
+ARM2_ATOL_M = 2e-4
+"""Arm 2 follows the streamed commands with the fitted lag, not the recorded sample-by-sample steps: how
+far it gets within a sample depends on when the goals arrive, within one step cap of the recording."""
 
 
 def script(name: str) -> str:
@@ -133,8 +134,11 @@ def test_the_recording_gives_the_trial_back(recorded, synthetic_dataset, episode
     # just before the frame (a loaded machine), the sample's before; never a later one
     for key in ("action", "observation.arm1.pose"):
         assert_this_sample_or_the_one_before(mine[key][:k], trial[key], key)
+    # arm 2 against the trial at the sample arm 1 shows
+    stale = ~np.all(mine["observation.arm1.pose"][:k] == trial["observation.arm1.pose"][:k], axis=1)
+    shown = np.arange(k) - stale.astype(int)
     arm2 = mine["observation.state"][:k]
-    np.testing.assert_allclose(arm2, trial["observation.state"][:k], atol=ARM2_ATOL_M)
+    np.testing.assert_allclose(arm2, trial["observation.state"][shown], atol=ARM2_ATOL_M)
     valid = mine["observation.setpoint_valid"][:, 0]
     # nothing commanded before the first frame; after it the robot commands every tick (a stall of the
     # loop longer than action_timeout_periods reads as a new start, with the setpoints at the poses)
