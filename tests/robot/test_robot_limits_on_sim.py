@@ -97,10 +97,11 @@ def received(sim, robot) -> list[np.ndarray]:
 
 
 def arrived(sim, robot) -> list[dict]:
-    """The sim's log of `robot`'s goals, once the last goal the robot sent is in it."""
-    last = robot._stream.last_sent
+    """The sim's log of `robot`'s goals, once the last goal the robot has sent is the last in it (read
+    again at each poll: a goal the stream sends meanwhile is waited for too)."""
 
     def complete():
+        last = robot._stream.last_sent
         goals = sim.goals(robot.connected_ns)
         return goals if goals and np.array_equal(goals[-1]["pose"], last) else None
 
