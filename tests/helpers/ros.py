@@ -160,7 +160,9 @@ class SimProcess:
         """The sim's log so far (one dict per event), of one `kind` if given."""
         if not self.log.is_file():
             return []
-        records = [json.loads(line) for line in self.log.read_text().splitlines() if line.strip()]
+        # only whole lines: the sim may be writing the last one as it is read
+        complete = self.log.read_text().split("\n")[:-1]
+        records = [json.loads(line) for line in complete if line.strip()]
         return [r for r in records if kind is None or r["event"] == kind]
 
     def goals(self, since_ns: int = 0) -> list[dict]:
