@@ -142,13 +142,14 @@ def test_a_bag_recorded_from_the_sim_converts_back_to_its_trial(synthetic_datase
     # is held over from the sample before.
     # A command read before the sim showed the second sample is the one in force at the first: the
     # setpoint of sample 0, "the command of sample -1".
-    first_setpoint = {"command.arm1.pose": theirs[ARM1_SETPOINT][:1]}
-    first_setpoint[ACTION] = np.stack(trial_rows[SETPOINT].to_numpy())[:1].astype(np.float64)
+    before = {
+        ARM1_SETPOINT: theirs[ARM1_SETPOINT][:0],
+        "command.arm1.pose": theirs[ARM1_SETPOINT][:1],
+        ACTION: np.stack(trial_rows[SETPOINT].to_numpy())[:1].astype(np.float64),
+    }
     for key in (ARM1_SETPOINT, "command.arm1.pose", ACTION):
-        if key == ARM1_SETPOINT:
-            held = _trial_sample_of(ours[key], theirs[key], key)
-        else:
-            held = _trial_sample_of(ours[key], np.concatenate([first_setpoint[key], theirs[key]]), key) - 1
+        candidates = np.concatenate([before[key], theirs[key]])
+        held = _trial_sample_of(ours[key], candidates, key) - len(before[key])
         assert set((held - shown).tolist()) <= {-1, 0, 1} and (np.diff(held) >= 0).all(), key
     assert np.abs(ours[STATE][:, :3] - theirs[STATE][shown, :3]).max() < 2e-3  # the sim's model of arm 2
     for camera in RECORDED_CAMERAS:

@@ -29,7 +29,7 @@ from helpers.lerobot_cli import TINY, pretrained
 from helpers.robot_recording import trial_rows
 from helpers.ros import checked_sim, cpu_burner, requires_ros, ros_env
 
-from lerobot_dvrk.core.schema import CAMERAS, FPS, TASK, image_key
+from lerobot_dvrk.core.schema import ARM1_POSE, CAMERAS, FPS, TASK, image_key
 
 pytestmark = [requires_ros, pytest.mark.slow]
 
@@ -132,11 +132,9 @@ def test_the_recording_gives_the_trial_back(recorded, synthetic_dataset, episode
     # the operator's command and arm 1 as the robot knew them at each frame: the trial's values of that
     # frame's sample, or, where the robot's kinematics readers had not yet taken the message published
     # just before the frame (a loaded machine), the sample's before; never a later one
-    for key in ("action", "observation.arm1.pose"):
-        assert_this_sample_or_the_one_before(mine[key][:k], trial[key], key)
+    assert_this_sample_or_the_one_before(mine["action"][:k], trial["action"], "action")
+    shown = assert_this_sample_or_the_one_before(mine[ARM1_POSE][:k], trial[ARM1_POSE], ARM1_POSE)
     # arm 2 against the trial at the sample arm 1 shows
-    stale = ~np.all(mine["observation.arm1.pose"][:k] == trial["observation.arm1.pose"][:k], axis=1)
-    shown = np.arange(k) - stale.astype(int)
     arm2 = mine["observation.state"][:k]
     np.testing.assert_allclose(arm2, trial["observation.state"][shown], atol=ARM2_ATOL_M)
     valid = mine["observation.setpoint_valid"][:, 0]
@@ -258,8 +256,10 @@ def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthe
     np.testing.assert_array_equal(rows["action"], trial["action"][: len(rows["action"])])
 
 
-def assert_this_sample_or_the_one_before(values: np.ndarray, trial: np.ndarray, key: str) -> None:
-    """Row i of `values` is exactly the trial's row i, or row i - 1 (row 0 exactly row 0)."""
+def assert_this_sample_or_the_one_before(values: np.ndarray, trial: np.ndarray, key: str) -> np.ndarray:
+    """Row i of `values` is exactly the trial's row i, or row i - 1 (row 0 exactly row 0); returns the
+    trial row each holds."""
     current = np.all(values == trial[: len(values)], axis=1)
     previous = np.all(values[1:] == trial[: len(values) - 1], axis=1)
     assert current[0] and np.all(current[1:] | previous), (key, np.flatnonzero(~current).tolist())
+    return np.arange(len(values)) - (~current).astype(int)
