@@ -51,8 +51,8 @@ lint=0
 
 # The two halves of the whole suite, about even in time (`--durations` in the logs says where it goes).
 PRIMARY_HALVES=(
-    "tests/robot tests/bags tests/env tests/evaluation tests/cli"
-    "tests/core tests/conversion tests/policies tests/training tests/hub"
+    "tests/robot tests/bags tests/env tests/evaluation tests/cli tests/training"
+    "tests/core tests/conversion tests/policies tests/hub"
 )
 # The tests of what LeRobot touches (the bags, the offline metrics and the CLI's argument handling do
 # not depend on the release: they run in the whole suite only).

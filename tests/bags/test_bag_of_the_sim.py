@@ -100,8 +100,10 @@ def test_a_bag_recorded_from_the_sim_converts_back_to_its_trial(synthetic_datase
         session = RosSession("bag_recorder", domain_id=sim.domain)
         try:
             recorder = TopicRecorder(session, TOPICS)
-            # Discovery: every topic the sim publishes matched by the recorder before the first command.
-            _wait_for(lambda: all(recorder.publishers(topic) > 0 for topic in TOPICS if topic != SERVO))
+            # Every topic the sim publishes is in the bag before the first command: a topic matched but
+            # not yet delivered (a camera's first frames on a loaded machine) would start the episode, which
+            # holds only the frames at which every stream is recorded, at a later sample.
+            _wait_for(lambda: all(recorder.count(topic) > 0 for topic in TOPICS if topic != SERVO))
             driver = Driver(session, samples)
             # The sim and the recorder subscribed to the driver's commands before it sends any.
             _wait_for(lambda: driver.publisher.get_subscription_count() >= 2)

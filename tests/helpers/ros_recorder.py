@@ -42,10 +42,6 @@ class TopicRecorder:
 
         return keep
 
-    def publishers(self, topic: str) -> int:
-        """How many publishers of `topic` the recorder's subscription has matched."""
-        return self._subscriptions[list(self.recorded).index(topic)].get_publisher_count()
-
     def count(self, topic: str) -> int:
         with self._lock:
             return len(self.recorded[topic].messages)

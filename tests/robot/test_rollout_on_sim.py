@@ -111,8 +111,9 @@ def test_the_policy_drives_the_sim_for_two_recorded_episodes(policy, synthetic_d
         # sample it shows then repeats, and the next frame's is two ahead.
         shown = trial_samples(rows["observation.arm1.pose"], trial["observation.arm1.pose"])
         assert shown[0] == 0 and set(np.diff(shown)) <= {0, 1, 2}, shown
-        step = np.linalg.norm(np.diff(rows["action"][:, :3], axis=0), axis=1)
-        assert step.max() <= 2 * 2e-4 + 1e-6  # the policy's commands, each within the per-step limit
+        # LeRobot records the policy's action as the policy gave it, before the robot's limits: what the
+        # arm was sent is held to them where the sim received it (`checked_sim`), not here.
+        assert np.isfinite(rows["action"]).all()
     command = [
         script("lerobot-dvrk"), "closed-loop", "--rollout", str(imported),
         "--dataset.root", str(synthetic_dataset), "--trial", "1", "--policy.path", str(policy),
