@@ -49,10 +49,11 @@ echo "== lint (ruff)"
 lint=0
 "$primary/bin/ruff" check . && "$primary/bin/ruff" format --check . || lint=1
 
-# The two halves of the whole suite, about even in time (`--durations` in the logs says where it goes).
+# The two halves of the whole suite, about even in time (`--durations` in the logs says where it goes):
+# tests/training is split between them, its reproduce runs in the first.
 PRIMARY_HALVES=(
-    "tests/robot tests/bags tests/env tests/evaluation tests/cli tests/training"
-    "tests/core tests/conversion tests/policies tests/hub"
+    "tests/robot tests/bags tests/env tests/evaluation tests/cli tests/training/test_reproduce.py"
+    "tests/core tests/conversion tests/policies tests/training --ignore=tests/training/test_reproduce.py tests/hub"
 )
 # The tests of what LeRobot touches (the bags, the offline metrics and the CLI's argument handling do
 # not depend on the release: they run in the whole suite only).

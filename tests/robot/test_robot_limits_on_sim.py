@@ -14,6 +14,7 @@ starve a stream past them by accident; the faults injected last far longer than 
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 
@@ -256,6 +257,9 @@ def test_a_measured_pose_that_jumps_stops_the_stream_and_the_next_command_starts
     from lerobot_robot_dvrk import MeasuredJump
 
     robot = make_robot(**SLOW)
+    # The arm stays where it is bumped: following the goals, it would be pulled back toward them, so a
+    # robot whose reader lags (a loaded machine) would see less of the jump, or none.
+    faults("lag PSM2 0")
     state = state_of(robot.get_observation())
     target = state.copy()
     target[1] += 1.5e-4
@@ -264,8 +268,10 @@ def test_a_measured_pose_that_jumps_stops_the_stream_and_the_next_command_starts
     goals = received(sim, robot)
     assert isinstance(robot._stream.fault, MeasuredJump)
     assert not np.allclose(goals[-1], target), "the segment ran to its end"
-    with pytest.raises(MeasuredJump, match=r"jumped [2-4]\.\d{3} mm"):
+    with pytest.raises(MeasuredJump, match=r"jumped (\d+\.\d{3}) mm") as raised:
         robot.get_observation()
+    named = float(re.search(r"jumped (\d+\.\d{3}) mm", str(raised.value)).group(1))
+    assert abs(named - 3.0) < 0.5, raised.value  # the bump, give or take the trial's recorded disturbance
     state = state_of(robot.get_observation())
     robot.send_action(action(state))
     np.testing.assert_allclose(received(sim, robot)[len(goals)], state, atol=1e-9)
