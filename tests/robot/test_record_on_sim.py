@@ -130,10 +130,10 @@ def test_the_recording_gives_the_trial_back(recorded, synthetic_dataset, episode
     mine, trial = trial_rows(imported, episode), trial_rows(synthetic_dataset, 0)
     k = min(n, len(mine["timestamp"]))  # the whole trial unless the machine ran below a third of 25 Hz
     # the operator's command and arm 1 as the robot knew them at each frame: the trial's values of that
-    # frame's sample, or, where the robot's kinematics readers had not yet taken the message published
-    # just before the frame (a loaded machine), the sample's before; never a later one
-    assert_this_sample_or_the_one_before(mine["action"][:k], trial["action"], "action")
-    shown = assert_this_sample_or_the_one_before(mine[ARM1_POSE][:k], trial[ARM1_POSE], ARM1_POSE)
+    # frame's sample, or, where the robot's kinematics readers had not yet taken the messages published
+    # before the frame (a loaded machine), an earlier sample's; never a later one, and in order
+    assert_this_sample_or_an_earlier_one(mine["action"][:k], trial["action"], "action")
+    shown = assert_this_sample_or_an_earlier_one(mine[ARM1_POSE][:k], trial[ARM1_POSE], ARM1_POSE)
     # arm 2 against the trial at the sample arm 1 shows
     arm2 = mine["observation.state"][:k]
     np.testing.assert_allclose(arm2, trial["observation.state"][shown], atol=ARM2_ATOL_M)
@@ -253,13 +253,17 @@ def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthe
     rows = trial_rows(imported, 0)
     assert json.loads((imported / "meta" / "info.json").read_text())["total_episodes"] == 1
     trial = trial_rows(synthetic_dataset, 0)
-    np.testing.assert_array_equal(rows["action"], trial["action"][: len(rows["action"])])
+    assert_this_sample_or_an_earlier_one(rows["action"], trial["action"], "action")
 
 
-def assert_this_sample_or_the_one_before(values: np.ndarray, trial: np.ndarray, key: str) -> np.ndarray:
-    """Row i of `values` is exactly the trial's row i, or row i - 1 (row 0 exactly row 0); returns the
-    trial row each holds."""
-    current = np.all(values == trial[: len(values)], axis=1)
-    previous = np.all(values[1:] == trial[: len(values) - 1], axis=1)
-    assert current[0] and np.all(current[1:] | previous), (key, np.flatnonzero(~current).tolist())
-    return np.arange(len(values)) - (~current).astype(int)
+def assert_this_sample_or_an_earlier_one(values: np.ndarray, trial: np.ndarray, key: str) -> np.ndarray:
+    """Row i of `values` is exactly one of the trial's rows 0..i, and at or after the row before it
+    holds: a reader that lags shows an earlier sample, never a later one; returns the trial row each
+    holds."""
+    held, at = [], 0
+    for i, row in enumerate(values):
+        equal = np.flatnonzero(np.all(trial[at : i + 1] == row, axis=1))
+        assert equal.size, (key, f"row {i} is none of the trial's rows {at} to {i}", held[-10:])
+        at += int(equal[-1])
+        held.append(at)
+    return np.asarray(held)

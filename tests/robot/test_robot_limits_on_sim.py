@@ -16,11 +16,12 @@ from __future__ import annotations
 import os
 import re
 import signal
+import threading
 import time
 
 import numpy as np
 import pytest
-from helpers.ros import SimOperator, checked_sim, goal_problems, requires_ros, state_of, until
+from helpers.ros import WAIT_S, SimOperator, checked_sim, goal_problems, requires_ros, state_of, until
 
 pytestmark = requires_ros
 
@@ -252,26 +253,46 @@ def _observe(robot):
 
 
 def test_a_measured_pose_that_jumps_stops_the_stream_and_the_next_command_starts_there(
-    make_robot, sim, faults
+    make_robot, sim, faults, monkeypatch
 ):
+    """In lockstep at any speed: the stream's second goal is held once sent; the sim, without goals,
+    rewinds; the arm is bumped 3 mm (and stays there: lag 0, it does not follow the goals back); once the
+    robot reads the bumped pose the stream goes on, and its next goal's check stops it, naming the jump."""
     from lerobot_robot_dvrk import MeasuredJump
 
     robot = make_robot(**SLOW)
-    # The arm stays where it is bumped: following the goals, it would be pulled back toward them, so a
-    # robot whose reader lags (a loaded machine) would see less of the jump, or none.
     faults("lag PSM2 0")
+    stream, measured2 = robot._stream, robot._link.streams[robot._roles["measured2"]]
+    publish, released, sent = stream._publish, threading.Event(), []
+
+    def publish_then_hold(goal, stamp_ns):
+        publish(goal, stamp_ns)
+        sent.append(goal)
+        if len(sent) == 2:  # the stream thread's first goal (the first one goes out with the command)
+            assert released.wait(WAIT_S)
+
+    monkeypatch.setattr(stream, "_publish", publish_then_hold)
+    rewinds = len(sim.events("rewound"))
     state = state_of(robot.get_observation())
     target = state.copy()
     target[1] += 1.5e-4
     robot.send_action(action(target))
-    faults("jump PSM2 3.0")  # the arm bumped 3 mm mid-segment
+    until(lambda: len(sent) == 2, "second goal")
+    held_at = robot._guard.last_measured.copy()  # the measured pose the second goal was held to
+    # the sim's rewind (no goal for a while) moves its arm: it comes before the bump, never after it
+    until(lambda: len(sim.events("rewound")) > rewinds, "rewind of the sim")
+    faults("jump PSM2 3.0")  # the arm bumped mid-segment
+    applied_ns = time.time_ns()  # the sim's stamps are on this clock: a later one shows the bumped arm
+    until(lambda: measured2.latest.stamp_ns > applied_ns, "the robot reading the bumped arm")
+    bumped = measured2.latest.value.copy()
+    released.set()
     goals = received(sim, robot)
     assert isinstance(robot._stream.fault, MeasuredJump)
-    assert not np.allclose(goals[-1], target), "the segment ran to its end"
+    assert len(goals) == 2 and not np.allclose(goals[-1], target), "the segment went on after the jump"
     with pytest.raises(MeasuredJump, match=r"jumped (\d+\.\d{3}) mm") as raised:
         robot.get_observation()
     named = float(re.search(r"jumped (\d+\.\d{3}) mm", str(raised.value)).group(1))
-    assert abs(named - 3.0) < 0.5, raised.value  # the bump, give or take the trial's recorded disturbance
+    assert named == pytest.approx(np.linalg.norm(bumped[:3] - held_at[:3]) * 1e3, abs=1.5e-3), raised.value
     state = state_of(robot.get_observation())
     robot.send_action(action(state))
     np.testing.assert_allclose(received(sim, robot)[len(goals)], state, atol=1e-9)
