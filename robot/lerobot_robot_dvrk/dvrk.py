@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -50,7 +49,7 @@ from lerobot_robot_dvrk.features import (
     observed_features,
     robot_keys,
 )
-from lerobot_robot_dvrk.interrupt import on_sigint
+from lerobot_robot_dvrk.interrupt import SigintStop
 from lerobot_robot_dvrk.poses import nearer_sign
 from lerobot_robot_dvrk.safety import CommandGuard, CommandRefused, Interrupted, SafetyError, StaleData
 from lerobot_robot_dvrk.servo import ServoStream
@@ -96,7 +95,7 @@ class Dvrk(Robot):
         }
         self._link = None
         self._stream: ServoStream | None = None
-        self._restore_sigint: Callable[[], None] = lambda: None
+        self._sigint: SigintStop | None = None
         self._guard = CommandGuard(config.safety)
         self._seen: dict[str, int | None] = {}
         """Per camera, the header stamp of the frame the last observation read."""
@@ -180,7 +179,7 @@ class Dvrk(Robot):
             check=self._check_measured,
             stamp_clock=link.session.now_ns,
         )
-        self._restore_sigint = on_sigint(self._stream.interrupt)
+        self._sigint = SigintStop(self._stream.interrupt).install()
         self._guard.forget()
         self._last_observation_t = None
         logger.info("%s connected on ROS domain %d; nothing sent yet", self, link.session.domain_id)
@@ -261,7 +260,7 @@ class Dvrk(Robot):
         link, self._link = self._link, None
         try:
             self._stream.close()
-            self._restore_sigint()
+            self._sigint.restore()
         finally:
             try:
                 for camera in self._lerobot_cameras.values():
@@ -289,6 +288,8 @@ class Dvrk(Robot):
 
     def _raise_pending_fault(self) -> None:
         if self._stream.interrupted:
+            if self._sigint is not None and self._sigint.take_owed():
+                raise KeyboardInterrupt("Ctrl-C (SIGINT): the robot stopped commanding")
             raise Interrupted("Ctrl-C (SIGINT): stopped commanding; nothing is sent until reconnected")
         fault = self._stream.fault
         if fault is not None:

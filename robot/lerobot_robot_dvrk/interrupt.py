@@ -1,37 +1,77 @@
-"""Ctrl-C stops the arm at once, whatever the program does with it.
+"""Ctrl-C stops the arm at once, and reaches the program where it cannot break the program's own state.
 
-LeRobot's scripts stop the robot on Ctrl-C by unwinding to `disconnect`; a KeyboardInterrupt that lands
-where Python cannot raise it (a finalizer, a callback) is printed and lost, and the loop would go on
-commanding. So the robot puts its own step before the program's SIGINT handler: stop the servo stream,
-then hand the signal on.
+LeRobot's scripts stop the robot on Ctrl-C by unwinding to `disconnect`. Python's default SIGINT
+handler raises KeyboardInterrupt wherever the main thread is: inside a `queue.Queue.put` between
+counting an item and waking a worker, it leaves the item unseen, and the `join` that LeRobot's dataset
+writer does on the way out waits for it forever (lerobot-record hangs on Ctrl-C); in a finalizer or a
+callback it is printed and lost, and the loop would go on commanding. So while the robot is connected
+its own handler runs first on SIGINT and stops the servo stream. A program that handles SIGINT itself
+(lerobot-rollout sets an event) gets the signal at once. Python's default handler is not called on the
+first Ctrl-C: the robot's next call raises the KeyboardInterrupt instead, at a point of its own; a
+second Ctrl-C raises it at once, wherever the program is (the way out of a program that never calls
+the robot again).
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from collections.abc import Callable
 
+NOTICE = (
+    b"Ctrl-C: the dvrk robot stopped commanding; the program stops at its next call to the robot "
+    b"(Ctrl-C again to stop it now)\n"
+)
 
-def on_sigint(stop: Callable[[], None]) -> Callable[[], None]:
-    """Run `stop` first on every SIGINT, then the handler in place before; returns the function that puts
-    that handler back. Only the main thread can set handlers: elsewhere nothing changes."""
-    if threading.current_thread() is not threading.main_thread():
-        return lambda: None
-    previous = signal.getsignal(signal.SIGINT)
 
-    def handler(signum, frame) -> None:
-        stop()
-        if callable(previous):
-            previous(signum, frame)
-        elif previous != signal.SIG_IGN:
-            raise KeyboardInterrupt
+class SigintStop:
+    """The robot's SIGINT handler, in place from `install` until `restore`.
 
-    signal.signal(signal.SIGINT, handler)
+    Args:
+        stop: stops commanding the arm; run first on every SIGINT, so it must take no lock the
+            interrupted thread may hold.
+    """
 
-    def restore() -> None:
+    def __init__(self, stop: Callable[[], None]):
+        self._stop = stop
+        self._previous: signal.Handlers | Callable | int | None = None
+        self._installed = False
+        self._signals = 0
+        self._owed = False
+
+    def install(self) -> SigintStop:
+        """Put the handler in place; only the main thread can, elsewhere nothing changes."""
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.getsignal(signal.SIGINT)
+            # None: a handler set outside Python; Python's own is what stands in for it
+            self._previous = signal.default_int_handler if previous is None else previous
+            signal.signal(signal.SIGINT, self._handle)
+            self._installed = True
+        return self
+
+    def restore(self) -> None:
+        """Put the handler in place before `install` back (if this one is still the one in place)."""
         in_main = threading.current_thread() is threading.main_thread()
-        if in_main and signal.getsignal(signal.SIGINT) is handler:
-            signal.signal(signal.SIGINT, previous)
+        if in_main and self._installed and signal.getsignal(signal.SIGINT) == self._handle:
+            signal.signal(signal.SIGINT, self._previous)
 
-    return restore
+    def take_owed(self) -> bool:
+        """Whether a Ctrl-C is still to be raised as KeyboardInterrupt by the caller (once)."""
+        owed, self._owed = self._owed, False
+        return owed
+
+    def _handle(self, signum: int, frame) -> None:
+        self._stop()
+        self._signals += 1
+        previous = self._previous
+        if previous == signal.SIG_IGN:  # a background job: Ctrl-C stops the arm only
+            return
+        if callable(previous) and previous is not signal.default_int_handler:
+            previous(signum, frame)  # the program's own handler
+        elif self._signals == 1:
+            self._owed = True
+            os.write(2, NOTICE)  # not sys.stderr: the main thread may be inside its lock
+        else:
+            self._owed = False
+            raise KeyboardInterrupt

@@ -64,12 +64,14 @@ def ros_domain() -> Iterator[int]:
 
 
 def ros_env(domain: int) -> dict[str, str]:
-    """The environment of a process on `domain`, over loopback only, with one torch thread."""
+    """The environment of a process on `domain`, over loopback only, with one torch thread; Python's
+    faulthandler on, so that a test can have a hung process print every thread's stack (SIGABRT)."""
     return {
         **os.environ,
         "ROS_DOMAIN_ID": str(domain),
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
         "OMP_NUM_THREADS": "1",
+        "PYTHONFAULTHANDLER": "1",
     }
 
 

@@ -84,15 +84,22 @@ def run(args: list[str], domain: int, timeout: float = 600) -> subprocess.Comple
     return subprocess.run(args, capture_output=True, text=True, timeout=timeout, env=ros_env(domain))
 
 
-def finish(process: subprocess.Popen) -> str:
+def finish(process: subprocess.Popen, timeout_s: float = 600) -> str:
     """The output of a lerobot-record that was told to stop, once it has exited (saving what it
-    recorded takes a while on a loaded machine); killed if it hangs."""
+    recorded takes a while on a loaded machine). One that hangs fails the test with every thread's
+    stack, printed by its faulthandler (`ros_env`) on SIGABRT, and is killed."""
     try:
-        return process.communicate(timeout=600)[0]
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(timeout=10)
+        return process.communicate(timeout=timeout_s)[0]
+    except subprocess.TimeoutExpired:
+        process.send_signal(signal.SIGABRT)
+        try:
+            output = process.communicate(timeout=60)[0]
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait(timeout=10)
+        hung = f"lerobot-record still running {timeout_s:g} s after it was told to stop"
+        pytest.fail(f"{hung}:\n{output[-8000:]}")
 
 
 def import_recording(recording: Path, out: Path) -> Path:
@@ -218,7 +225,7 @@ def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthe
             time.sleep(0.1)
         interrupted_t = time.monotonic()
         process.send_signal(signal.SIGINT)
-        finish(process)
+        finish(process, 180)  # nothing to save: the episode under way is dropped
         after = [e for e in sim.events("servo_cp") if e["t"] > interrupted_t]
         # by count, at any speed: the goals on their way and the rest of one segment, no further command
         assert len(after) <= GOALS_A_SEGMENT + 1, f"{len(after)} goals after Ctrl-C"

@@ -388,8 +388,9 @@ def test_nothing_is_sent_after_disconnect(make_robot, sim):
 
 
 def test_ctrl_c_stops_the_segment_under_way_and_later_calls_raise_interrupted(make_robot, sim):
-    """SIGINT early in a 1 s segment, the KeyboardInterrupt swallowed as a finalizer would: no goal is
-    sent after the robot's own SIGINT step ran, so the segment never reaches its command."""
+    """SIGINT early in a 1 s segment: no goal is sent after the robot's own SIGINT step ran, so the
+    segment never reaches its command; the KeyboardInterrupt comes out of the robot's next call (not
+    wherever the main thread was), and every call after it raises Interrupted."""
     from lerobot_robot_dvrk import Interrupted
 
     robot = make_robot(**SLOW)
@@ -399,18 +400,25 @@ def test_ctrl_c_stops_the_segment_under_way_and_later_calls_raise_interrupted(ma
     robot.send_action(action(target))
     stream = robot._stream
     until(lambda: stream.goals_sent >= 5, "goals of the segment")
+    # Python's own handler under the robot's, as in a program started by hand (a background job's
+    # SIGINT is ignored)
+    robots = signal.signal(signal.SIGINT, signal.default_int_handler)
+    robot._sigint.install()
     try:
         os.kill(os.getpid(), signal.SIGINT)
         until(lambda: stream.interrupted, "the SIGINT step")
     except KeyboardInterrupt:
-        pass  # swallowed
+        pytest.fail("the first Ctrl-C raised where the main thread was, not at the robot's next call")
+    finally:
+        signal.signal(signal.SIGINT, robots)
     sent = stream.goals_sent
-    assert stream.interrupted
     time.sleep(1.2)  # the rest of the segment, were it still going
     goals = sim.goals(robot.connected_ns)
     # at most the goal being published when the signal came; nothing of the rest of the segment
     assert stream.goals_sent <= sent + 1 and len(goals) <= sent + 1
     assert not np.allclose(goals[-1]["pose"], target), "the segment ran to its end"
+    with pytest.raises(KeyboardInterrupt, match="Ctrl-C"):
+        robot.get_observation()
     with pytest.raises(Interrupted, match="Ctrl-C"):
         robot.get_observation()
     with pytest.raises(Interrupted, match="Ctrl-C"):

@@ -187,33 +187,3 @@ def test_an_error_of_the_stream_itself_halts_it_and_is_kept_as_its_fault():
             servo.command(TARGET, START)
     finally:
         servo.close()
-
-
-def test_ctrl_c_stops_the_stream_at_once_even_if_the_program_swallows_it():
-    """SIGINT mid-segment: no goal after it, though the KeyboardInterrupt never reaches the loop."""
-    import os
-    import signal
-
-    from lerobot_robot_dvrk.interrupt import on_sigint
-
-    sent = Recorder()
-    servo = stream(sent, segment_s=0.5)
-    before = signal.getsignal(signal.SIGINT)  # default_int_handler, or SIG_IGN under a background job
-    restore = on_sigint(servo.interrupt)
-    try:
-        servo.command(TARGET, START)
-        time.sleep(0.05)
-        try:
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.01)  # the handler runs here
-        except KeyboardInterrupt:
-            pass  # swallowed, as a finalizer or callback would
-        interrupted_at = time.monotonic()
-        time.sleep(0.1)
-        assert servo.interrupted
-        assert all(t <= interrupted_at for t, _ in sent.goals)
-        assert not np.array_equal(sent.goals[-1][1], TARGET)  # the segment was cut short
-    finally:
-        restore()
-        servo.close()
-    assert signal.getsignal(signal.SIGINT) == before
