@@ -23,7 +23,7 @@ def current_scheduling() -> tuple[int, int] | None:
     return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
 
 
-def restore_scheduling(saved: tuple[int, int] | None) -> None:
+def _restore_scheduling(saved: tuple[int, int] | None) -> None:
     """Put the calling thread back to `saved` (from `current_scheduling`) if something changed it.
 
     Lowering a thread's own scheduling needs no privilege, so this always succeeds where it matters."""
@@ -40,7 +40,7 @@ def keep_thread_scheduling() -> Iterator[None]:
     try:
         yield
     finally:
-        restore_scheduling(saved)
+        _restore_scheduling(saved)
 
 
 def make_every_thread_ordinary() -> int:

@@ -289,9 +289,10 @@ def test_a_measured_pose_that_jumps_stops_the_stream_and_the_next_command_starts
     goals = received(sim, robot)
     assert isinstance(robot._stream.fault, MeasuredJump)
     assert len(goals) == 2 and not np.allclose(goals[-1], target), "the segment went on after the jump"
-    with pytest.raises(MeasuredJump, match=r"jumped (\d+\.\d{3}) mm") as raised:
+    jumped = r"jumped (\d+\.\d{3}) mm"
+    with pytest.raises(MeasuredJump, match=jumped) as raised:
         robot.get_observation()
-    named = float(re.search(r"jumped (\d+\.\d{3}) mm", str(raised.value)).group(1))
+    named = float(re.search(jumped, str(raised.value)).group(1))
     assert named == pytest.approx(np.linalg.norm(bumped[:3] - held_at[:3]) * 1e3, abs=1.5e-3), raised.value
     state = state_of(robot.get_observation())
     robot.send_action(action(state))
