@@ -288,7 +288,7 @@ class Dvrk(Robot):
 
     def _raise_pending_fault(self) -> None:
         if self._stream.interrupted:
-            if self._sigint is not None and self._sigint.take_owed():
+            if self._sigint.take_owed():
                 raise KeyboardInterrupt("Ctrl-C (SIGINT): the robot stopped commanding")
             raise Interrupted("Ctrl-C (SIGINT): stopped commanding; nothing is sent until reconnected")
         fault = self._stream.fault

@@ -36,7 +36,7 @@ class SigintStop:
     def __init__(self, stop: Callable[[], None]):
         self._stop = stop
         self._previous: signal.Handlers | Callable | int | None = None
-        self._installed = False
+        """The handler `install` replaced (None until then)."""
         self._signals = 0
         self._owed = False
 
@@ -47,13 +47,12 @@ class SigintStop:
             # None: a handler set outside Python; Python's own is what stands in for it
             self._previous = signal.default_int_handler if previous is None else previous
             signal.signal(signal.SIGINT, self._handle)
-            self._installed = True
         return self
 
     def restore(self) -> None:
         """Put the handler in place before `install` back (if this one is still the one in place)."""
         in_main = threading.current_thread() is threading.main_thread()
-        if in_main and self._installed and signal.getsignal(signal.SIGINT) == self._handle:
+        if in_main and self._previous is not None and signal.getsignal(signal.SIGINT) == self._handle:
             signal.signal(signal.SIGINT, self._previous)
 
     def take_owed(self) -> bool:

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from test_servo_stream import START, TARGET, Recorder, stream
+from helpers.servo_stream import START, TARGET, Recorder, stream
 
 from lerobot_robot_dvrk.interrupt import SigintStop
 
