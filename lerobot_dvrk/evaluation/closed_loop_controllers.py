@@ -24,6 +24,7 @@ from lerobot_dvrk.core.schema import ROBOT_TYPE, SETPOINT, STATE, TASK
 from lerobot_dvrk.evaluation.baselines import BASELINES, Baseline
 from lerobot_dvrk.evaluation.replay_data import ReplayEpisode
 from lerobot_dvrk.evaluation.rollout import inference_image_keys
+from lerobot_policy_dvrk.processor_relative_actions import bind_chunk_anchor
 
 RECORDED = "recorded"
 CLOSED_LOOP_BASELINES = ("hold", "constant_velocity", "repeat_last_step", RECORDED)
@@ -42,9 +43,12 @@ class Controller(Protocol):
 
 class PolicyController:
     """A LeRobot policy with its processors, stepped as `lerobot-record` steps it (`predict_action`);
-    `reset()` once at the start of every trial and nowhere else."""
+    `reset()` once at the start of every trial and nowhere else. A relative-action chunking policy
+    (ACT, Diffusion) serves each chunk from the pose it was predicted at, as LeRobot 0.7's rollout
+    serves it."""
 
     def __init__(self, policy, preprocessor, postprocessor, robot_type: str = ROBOT_TYPE):
+        bind_chunk_anchor(policy, preprocessor)
         self.policy = policy
         self.preprocessor = preprocessor
         self.postprocessor = postprocessor

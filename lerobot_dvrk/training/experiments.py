@@ -9,7 +9,9 @@
 Experiment 3 also carries this package's recipe (dvrk_lstm as configured by default) with its images
 and with constant images, over several seeds; experiment 5 (not one of the paper's) takes the recipe
 apart, one change a run, with constant images; experiment 6 drives the simulated dVRK with the recipe,
-the recipe trained against drift and the paper's best row, over whole test trials in closed loop.
+the recipe trained against drift and the paper's best row, over whole test trials in closed loop;
+experiment 7 trains LeRobot's own ACT and Diffusion Policy, absolute and relative actions, with and
+without a camera, and scores them one step and in closed loop beside the recipe.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from lerobot_dvrk.core.schema import CAMERAS
+from lerobot_dvrk.core.schema import ARM1_POSE, CAMERAS, SETPOINT
 
 EXPERIMENTS = {
     1: "Feed-forward CNN per backbone, six views pooled",
@@ -26,8 +28,17 @@ EXPERIMENTS = {
     4: "Calibration-augmented feed-forward CNN on held-out cameras 1, 3 and 5",
     5: "The recipe taken apart: one change a run (constant images)",
     6: "Closed loop: the policies driving the simulated dVRK over whole test trials",
+    7: "LeRobot's ACT and Diffusion Policy: absolute and relative actions, with and without a camera",
 }
 CLOSED_LOOP = 6
+LEROBOT_POLICIES = 7
+IN_CLOSED_LOOP = (CLOSED_LOOP, LEROBOT_POLICIES)
+"""The experiments whose rows also drive the simulated dVRK over the test trials."""
+LEROBOT_EXTRA_STATE = (SETPOINT, ARM1_POSE)
+"""What ACT and Diffusion read besides arm 2's pose (their `observation.environment_state`): what the
+recipe reads, the setpoint and arm 1."""
+RELATIVE_FRAME = "tool"
+"""The frame of experiment 7's relative actions (docs/policies.md: the motion as the instrument sees it)."""
 CALIBRATION_HOLDOUTS = ("p1_left", "p2_left", "p3_left")
 """Cameras 1, 3 and 5 in the paper's numbering."""
 
@@ -118,8 +129,16 @@ class Preset:
     """lerobot-train `--seed`s of the recipe runs: each group is trained once per seed."""
     train_threads: int | None = None
     """torch threads of each training process (OMP_NUM_THREADS; None: torch's default)."""
+    lerobot_policies: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()
+    """Experiment 7: LeRobot policy type -> its `--policy.<key>=<value>` settings (model size, chunk)."""
+    lerobot_budget: Budget = Budget(batch_size=8, steps=100_000)
+    """Training of each ACT and Diffusion run."""
+    lerobot_frame: tuple[int, int] | None = None
+    """(height, width) the camera frames are resized to for ACT and Diffusion (None: as recorded)."""
 
     def budget(self, run: Run) -> Budget:
+        if run.group == LEROBOT_GROUP:
+            return self.lerobot_budget
         if run.group in (*RECIPE_GROUPS, "ablation", "closed loop"):
             return self.recipe
         if run.policy_type != "dvrk_cnn":
@@ -134,6 +153,49 @@ PAPER_BACKBONES = (
     ("MobileNet", "mobilenet_v2"),
 )
 
+LEROBOT_GROUP = "lerobot"
+"""The group of experiment 7's ACT and Diffusion rows."""
+CPU_ACT = (
+    ("dim_model", "128"),
+    ("n_heads", "4"),
+    ("dim_feedforward", "512"),
+    ("n_encoder_layers", "2"),
+    ("n_decoder_layers", "1"),
+    ("chunk_size", "10"),
+    ("n_action_steps", "2"),
+    ("optimizer_lr", "0.0001"),
+)
+"""ACT a CPU trains in minutes (docs/policies.md); 1e-4 instead of LeRobot's 1e-5 for a run of
+hundreds of steps rather than LeRobot's hundred thousand."""
+CPU_DIFFUSION = (
+    ("horizon", "8"),
+    ("n_action_steps", "4"),
+    ("drop_n_last_frames", "3"),
+    ("down_dims", "[64,128]"),
+    ("num_inference_steps", "10"),
+    ("scheduler_warmup_steps", "50"),
+)
+"""Diffusion Policy a CPU trains in minutes; a warm-up of 50 steps instead of LeRobot's 500, which
+would be most of the run."""
+TINY_ACT = (
+    ("dim_model", "16"),
+    ("n_heads", "2"),
+    ("dim_feedforward", "32"),
+    ("n_encoder_layers", "1"),
+    ("n_decoder_layers", "1"),
+    ("chunk_size", "4"),
+    ("n_action_steps", "2"),
+)
+TINY_DIFFUSION = (
+    ("down_dims", "[16,32]"),
+    ("horizon", "8"),
+    ("n_action_steps", "4"),
+    ("drop_n_last_frames", "3"),
+    ("spatial_softmax_num_keypoints", "8"),
+    ("diffusion_step_embed_dim", "16"),
+    ("num_inference_steps", "2"),
+)
+
 PRESETS: dict[str, Preset] = {
     "paper": Preset(
         name="paper",
@@ -143,7 +205,9 @@ PRESETS: dict[str, Preset] = {
             "40 epochs (the authors' maximum; they stopped early with patience 5, LeRobot has no early "
             "stopping), window of 4 frames. Batch 6 items = 36 samples (the authors: 32). The recipe rows "
             "of experiment 3: dvrk_lstm as configured by default, 1000 steps of batch 256, three seeds, "
-            "with its images and with constant images."
+            "with its images and with constant images. Experiment 7: ACT (chunks of 20, 4 served) and "
+            "Diffusion Policy (horizon 16, 8 served) at LeRobot's other defaults, 100000 steps of batch 8, "
+            "frames at 120x152."
         ),
         device="cuda",
         image_size=224,
@@ -156,6 +220,12 @@ PRESETS: dict[str, Preset] = {
         num_workers=8,
         vcodec="libsvtav1",
         pooled_eval_cameras=CAMERAS,
+        lerobot_policies=(
+            ("act", (("chunk_size", "20"), ("n_action_steps", "4"))),
+            ("diffusion", (("horizon", "16"), ("n_action_steps", "8"), ("drop_n_last_frames", "7"))),
+        ),
+        lerobot_budget=Budget(batch_size=8, steps=100_000),
+        lerobot_frame=(120, 152),
     ),
     "cpu": Preset(
         name="cpu",
@@ -170,7 +240,11 @@ PRESETS: dict[str, Preset] = {
             "MSE instead of the paper's MAE; pooled models evaluated on the three left cameras (one per "
             "stereo pair) instead of all six. The recipe rows of experiment 3: dvrk_lstm as configured by "
             "default on the three left cameras at 32x32, 1000 steps of batch 256, three seeds, with its "
-            "images and with constant images. h264 videos when reproduce converts (--raw-dir)."
+            "images and with constant images. Experiment 7: ACT (dim 128, 2 encoder layers and 1 decoder "
+            "layer, chunks of 10, 2 served, learning rate 1e-4) and Diffusion Policy (U-Net 64-128, "
+            "horizon 8, 4 served, 10 denoising steps, warm-up 50), ResNet18 from random weights, one "
+            "camera (p1_left) at 48x60 or none, 500 steps of batch 32, torch's default threads, frames "
+            "decoded by LeRobot. h264 videos when reproduce converts (--raw-dir)."
         ),
         device="cpu",
         image_size=64,
@@ -192,6 +266,12 @@ PRESETS: dict[str, Preset] = {
         extra_policy_args=(("loss", "mse"),),
         recipe_image_size=32,
         train_threads=1,
+        lerobot_policies=(
+            ("act", CPU_ACT),
+            ("diffusion", CPU_DIFFUSION),
+        ),
+        lerobot_budget=Budget(batch_size=32, steps=500),
+        lerobot_frame=(48, 60),
     ),
     "tiny": Preset(
         name="tiny",
@@ -213,6 +293,12 @@ PRESETS: dict[str, Preset] = {
         recipe=Budget(batch_size=2, steps=2),
         recipe_image_size=32,
         recipe_seeds=(1000,),
+        lerobot_policies=(
+            ("act", TINY_ACT),
+            ("diffusion", TINY_DIFFUSION),
+        ),
+        lerobot_budget=Budget(batch_size=2, steps=2),
+        lerobot_frame=(32, 40),
     ),
 }
 
@@ -239,6 +325,9 @@ class Run:
     """lerobot-train `--seed` (None: its default)."""
     image_size: int | None = None
     """Input size, where the run's differs from the preset's."""
+    processor_options: tuple[str, ...] | None = None
+    """For a LeRobot policy (ACT, Diffusion): the options of lerobot_dvrk.training.processor_train it
+    trains with (cameras, resize, extra state, relative actions); None for the dvrk policies."""
 
 
 def plan_runs(preset: Preset, experiments: list[int]) -> list[Run]:
@@ -303,6 +392,8 @@ def plan_runs(preset: Preset, experiments: list[int]) -> list[Run]:
         runs += ablation_runs(preset, reuse_recipe=3 in experiments)
     if CLOSED_LOOP in experiments:
         runs += closed_loop_runs(preset, reuse=3 in experiments)
+    if LEROBOT_POLICIES in experiments:
+        runs += lerobot_policy_runs(preset, with_closed_loop=CLOSED_LOOP in experiments)
     return [r if r.group else replace(r, policy_args=(*PAPER_INPUTS, *r.policy_args)) for r in runs]
 
 
@@ -441,6 +532,66 @@ def closed_loop_runs(preset: Preset, reuse: bool) -> list[Run]:
         )
     )
     return runs
+
+
+def lerobot_policy_runs(preset: Preset, with_closed_loop: bool) -> list[Run]:
+    """Experiment 7: each of the preset's LeRobot policies with absolute and relative actions, each
+    reading arm 2's pose and LEROBOT_EXTRA_STATE with one camera (the first pooled one) and with none,
+    first recipe seed; beside them the recipe trained one step at a time, with its images and with
+    constant images (experiment 6's rows when it runs too)."""
+    seed, camera = preset.recipe_seeds[0], preset.pooled_eval_cameras[0]
+    runs = []
+    for policy_type, settings in preset.lerobot_policies:
+        for relative in (False, True):
+            for images in (True, False):
+                options = ["--cameras", camera] if images else []
+                args = [("pretrained_backbone_weights", "null"), *settings]
+                if images and preset.lerobot_frame is not None:
+                    frame = ",".join(map(str, preset.lerobot_frame))
+                    if policy_type == "diffusion":  # a window of frames: its own resize option
+                        args.append(("resize_shape", f"[{frame}]"))
+                    else:
+                        options += ["--resize", frame]
+                options += ["--extra-state", ",".join(LEROBOT_EXTRA_STATE)]
+                options += ["--relative-actions", RELATIVE_FRAME] if relative else []
+                actions = "relative" if relative else "absolute"
+                sees = f"camera {camera}" if images else "no camera"
+                runs.append(
+                    Run(
+                        f"exp7_{policy_type}_{actions}_{'images' if images else 'blind'}",
+                        LEROBOT_POLICIES,
+                        f"{_LEROBOT_NAMES.get(policy_type, policy_type)}, {actions} actions, {sees}",
+                        policy_type,
+                        "resnet18" if images else "-",
+                        tuple(args),
+                        group=LEROBOT_GROUP,
+                        seed=seed,
+                        processor_options=tuple(options),
+                    )
+                )
+    cameras = preset.pooled_eval_cameras
+    for group, images in RECIPE_GROUPS.items():
+        blind = bool(images)
+        name = "blind" if blind else "images"
+        runs.append(
+            Run(
+                f"exp7_recipe_{name}",
+                LEROBOT_POLICIES,
+                f"the recipe (dvrk_lstm), {group}",
+                "dvrk_lstm",
+                preset.main_encoder,
+                (_cameras_setting(cameras), *images, *ONE_STEP_TRAINING),
+                cameras[:1],
+                reuse=f"exp6_recipe_{name}" if with_closed_loop else None,
+                group="closed loop",
+                seed=seed,
+                image_size=preset.recipe_image_size,
+            )
+        )
+    return runs
+
+
+_LEROBOT_NAMES = {"act": "ACT", "diffusion": "Diffusion Policy"}
 
 
 def recipe_training() -> tuple[tuple[str, str], ...]:

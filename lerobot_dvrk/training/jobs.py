@@ -22,6 +22,7 @@ from lerobot_dvrk.core.lerobot_compat.tracking import TRACKER_OFF_ARGS
 from lerobot_dvrk.training.experiments import Preset, Run
 
 CHECKPOINT = Path("checkpoints") / "last" / "pretrained_model"
+PROCESSOR_TRAIN_MODULE = "lerobot_dvrk.training.processor_train"
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,8 @@ class TrainingJob:
     """The frame cache folder to train from; None = plain lerobot-train decoding the videos."""
     threads: int | None = None
     """torch threads of the training process (OMP_NUM_THREADS); None = torch's default."""
+    processor_options: tuple[str, ...] | None = None
+    """A LeRobot policy's options of lerobot_dvrk.training.processor_train (None: a dvrk policy)."""
 
     @property
     def checkpoint(self) -> Path:
@@ -42,6 +45,8 @@ class TrainingJob:
     @property
     def launcher(self) -> list[str]:
         """The command before lerobot-train's arguments."""
+        if self.processor_options is not None:
+            return ["python", "-m", PROCESSOR_TRAIN_MODULE, *self.processor_options, "--"]
         if self.frame_cache is None:
             return ["lerobot-train"]
         return ["lerobot-dvrk", "train", "--frame-cache", str(self.frame_cache), "--"]
@@ -75,35 +80,56 @@ def training_job(
     """
     budget = preset.budget(run)
     n_steps = steps if steps is not None else budget.steps_for(train_frames)
+    policy = {"type": run.policy_type, "device": preset.device, "push_to_hub": "false"}
+    if run.processor_options is not None:
+        # A LeRobot policy (ACT, Diffusion): lerobot-train through processor_train with the run's
+        # options, its frames decoded by LeRobot (the frame cache serves the dvrk policies only),
+        # torch's default threads.
+        policy.update(run.policy_args)
+        arguments = _arguments(
+            run, preset, dataset_root, repo_id, train_episodes, output_dir, n_steps, policy
+        )
+        return TrainingJob(run, output_dir, tuple(arguments), processor_options=run.processor_options)
     image_size = run.image_size or preset.image_size
-    policy = {
-        "type": run.policy_type,
-        "device": preset.device,
-        "push_to_hub": "false",
-        "encoder": run.encoder,
-        "image_size": str(image_size),
-        "camera_mode": preset.camera_mode,
+    policy.update(
+        encoder=run.encoder,
+        image_size=str(image_size),
+        camera_mode=preset.camera_mode,
         **(dict(preset.extra_policy_args) if run.group is None else {}),
         **dict(run.policy_args),
-    }
+    )
     if encoder_checkpoint is not None:
         policy["encoder_checkpoint"] = str(encoder_checkpoint)
-    arguments = [
+    arguments = _arguments(run, preset, dataset_root, repo_id, train_episodes, output_dir, n_steps, policy)
+    cache = None if frame_caches is None else Path(frame_caches) / f"{image_size}px"
+    return TrainingJob(run, output_dir, tuple(arguments), cache, preset.train_threads)
+
+
+def _arguments(
+    run: Run,
+    preset: Preset,
+    dataset_root: Path,
+    repo_id: str,
+    train_episodes: list[int],
+    output_dir: Path,
+    n_steps: int,
+    policy: dict[str, str],
+) -> list[str]:
+    """lerobot-train's arguments of a run with these `--policy.*` settings."""
+    return [
         f"--dataset.repo_id={repo_id}",
         f"--dataset.root={dataset_root}",
         f"--dataset.episodes=[{','.join(str(e) for e in train_episodes)}]",
         *(f"--policy.{key}={value}" for key, value in policy.items()),
         f"--output_dir={output_dir}",
         f"--steps={n_steps}",
-        f"--batch_size={budget.batch_size}",
+        f"--batch_size={preset.budget(run).batch_size}",
         f"--num_workers={preset.num_workers}",
         f"--save_freq={n_steps}",
         f"--log_freq={max(1, n_steps // 10)}",
         *TRACKER_OFF_ARGS,
         *([f"--seed={run.seed}"] if run.seed is not None else []),
     ]
-    cache = None if frame_caches is None else Path(frame_caches) / f"{image_size}px"
-    return TrainingJob(run, output_dir, tuple(arguments), cache, preset.train_threads)
 
 
 def train(job: TrainingJob, retrain: bool = False) -> Path:
@@ -134,6 +160,8 @@ def train(job: TrainingJob, retrain: bool = False) -> Path:
 
 def _module_launcher(job: TrainingJob) -> list[str]:
     """`job.launcher` as `python -m` arguments, so the run uses this interpreter's environment."""
+    if job.processor_options is not None:
+        return [PROCESSOR_TRAIN_MODULE, *job.processor_options, "--"]
     if job.frame_cache is None:
         return [LEROBOT_TRAIN_MODULE]
     return ["lerobot_dvrk.training.cached_train", "--frame-cache", str(job.frame_cache)]

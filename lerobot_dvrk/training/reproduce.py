@@ -25,8 +25,9 @@ from lerobot_dvrk.core.trials import format_trials, parse_trials, split_trials
 from lerobot_dvrk.evaluation.evaluate import evaluate_policy, set_threads, write_outputs
 from lerobot_dvrk.evaluation.metrics import DEFAULT_THRESHOLD_DEG, DEFAULT_THRESHOLD_MM
 from lerobot_dvrk.evaluation.replay_data import ReplayDataset
+from lerobot_dvrk.training.carried_page import carry_page_sections, drop_rerun
 from lerobot_dvrk.training.closed_loop_experiment import closed_loop_baselines, closed_loop_row
-from lerobot_dvrk.training.experiments import CLOSED_LOOP, EXPERIMENTS, PRESETS, Preset, Run, plan_runs
+from lerobot_dvrk.training.experiments import EXPERIMENTS, IN_CLOSED_LOOP, PRESETS, Preset, Run, plan_runs
 from lerobot_dvrk.training.jobs import train, training_job
 from lerobot_dvrk.training.results_page import render
 
@@ -56,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     for r in (bar := progress(runs, "reproduce", unit="run")):
         bar.set_postfix_str(r.name)
         run_started = time.monotonic()
+        train_minutes = None
         if r.reuse:
             checkpoints[r.name] = checkpoints[r.reuse]
             commands[r.name] = f"(the policy of {r.reuse})"
@@ -74,10 +76,11 @@ def run(args: argparse.Namespace) -> int:
                 frame_caches=frame_caches,
             )
             checkpoints[r.name] = train(job, retrain=args.retrain)
+            train_minutes = round((time.monotonic() - run_started) / 60, 2)
             commands[r.name] = job.command
             trainings[r.name] = _training_summary(job.arguments)
         rows.append(_evaluate(r, checkpoints[r.name], data, list(split.test), preset, args.out))
-        if r.experiment == CLOSED_LOOP:
+        if r.experiment in IN_CLOSED_LOOP:
             closed_baselines = closed_baselines or closed_loop_baselines(data, list(split.test))
             rows[-1]["closed_loop"] = closed_loop_row(
                 r.name, checkpoints[r.name], data, list(split.test), closed_baselines
@@ -86,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
             command=commands[r.name],
             training=trainings[r.name],
             minutes=round((time.monotonic() - run_started) / 60, 2),
+            train_minutes=train_minutes,
         )
 
     results = {
@@ -105,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
         "wall_minutes": round((time.monotonic() - started) / 60, 1),
     }
     results = keep_other_experiments(results, args.out / "results.json")
+    results = carry_page_sections(results, args.results_md)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     _write_page(results, args.results_md, args.out)
@@ -146,6 +151,9 @@ def keep_other_experiments(results: dict, previous_json: Path) -> dict:
     merged["earlier"] = earlier
     if "closed_loop_baselines" in previous and "closed_loop_baselines" not in results:
         merged["closed_loop_baselines"] = previous["closed_loop_baselines"]
+    carried = previous.get("carried_page") and drop_rerun(previous["carried_page"], ran)
+    if carried:
+        merged["carried_page"] = carried
     return merged
 
 
@@ -190,11 +198,10 @@ def select_runs(runs: list[Run], names: str | None) -> list[Run]:
 def _evaluate(
     r: Run, checkpoint: Path, data: ReplayDataset, test: list[int], preset: Preset, out: Path
 ) -> dict:
-    report, episodes = evaluate_policy(checkpoint, data, test, list(r.eval_cameras), preset.device)
+    cameras = list(r.eval_cameras) or [None]  # None: the cameras it was trained on (ACT, Diffusion)
+    report, episodes = evaluate_policy(checkpoint, data, test, cameras, preset.device)
     # Plots for the first evaluated camera only: the others add pictures, not information.
-    write_outputs(
-        report, [e for e in episodes if e.camera == r.eval_cameras[0]], out / "runs" / r.name / "eval"
-    )
+    write_outputs(report, [e for e in episodes if e.camera == cameras[0]], out / "runs" / r.name / "eval")
     return {
         "name": r.name,
         "experiment": r.experiment,

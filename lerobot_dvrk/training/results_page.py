@@ -5,10 +5,11 @@ from __future__ import annotations
 import statistics
 from pathlib import Path
 
+from lerobot_dvrk.evaluation.closed_loop_controllers import RECORDED
 from lerobot_dvrk.evaluation.predictions import POLICY
 from lerobot_dvrk.evaluation.report import UNITS, format_value, metrics_row
 from lerobot_dvrk.training.closed_loop_experiment import TARGET_MM
-from lerobot_dvrk.training.experiments import CLOSED_LOOP, EXPERIMENTS, RECIPE_GROUPS
+from lerobot_dvrk.training.experiments import EXPERIMENTS, IN_CLOSED_LOOP, LEROBOT_POLICIES, RECIPE_GROUPS
 from lerobot_dvrk.training.paper_figures import paper_row, paper_rows, table_footnotes
 
 HEADERS = ("AvgPE (mm)", "MaxPE (mm)", "AvgOE", "MaxOE", "AvgOE (deg)", "MaxOE (deg)", "loss", "share > thr")
@@ -65,11 +66,18 @@ def _page(results: dict) -> str:
         "",
         *_summary(results),
     ]
-    for experiment in sorted({run["experiment"] for run in results["runs"]}):
+    carried = results.get("carried_page", {}).get("sections", {})
+    experiments = sorted({run["experiment"] for run in results["runs"]} | {int(e) for e in carried})
+    for experiment in experiments:
+        if str(experiment) in carried:
+            lines += [carried[str(experiment)], ""]
+            continue
         runs = [r for r in results["runs"] if r["experiment"] == experiment]
         lines += _experiment_section(experiment, runs)
-        if experiment == CLOSED_LOOP:
+        if experiment in IN_CLOSED_LOOP:
             lines += _closed_loop_section(runs, results.get("closed_loop_baselines", {}))
+        if experiment == LEROBOT_POLICIES:
+            lines += _winners(runs, results.get("closed_loop_baselines", {}))
     lines += _vision_section(results["runs"])
     return "\n".join(lines) + "\n"
 
@@ -84,6 +92,14 @@ def _units_sentence() -> str:
 
 def _summary(results: dict) -> list[str]:
     runs = results["runs"]
+    carried = results.get("carried_page")
+    if carried and carried.get("summary"):
+        lines = [carried["summary"], ""]
+        if runs:
+            numbers = carried["experiments"]
+            what = f"experiment{'s' if len(numbers) > 1 else ''} {', '.join(numbers)}"
+            lines += [f"*The summary above is of {what} only.*", ""]
+        return lines
     if not runs:
         return []
     best = min(runs, key=lambda r: r["overall"][POLICY]["AvgPE_mm"])
@@ -140,14 +156,16 @@ def _experiment_section(experiment: int, runs: list[dict]) -> list[str]:
         "for every row of the experiment. Loss of a baseline: the policy's training loss applied to the "
         "baseline's predictions (first row's policy).",
         "",
-        "| row | policy | encoder | evaluated on cameras | training | command |",
-        "|---|---|---|---|---|---|",
+        "| row | policy | encoder | evaluated on cameras | training | training time (min) | command |",
+        "|---|---|---|---|---|---|---|",
     ]
     for run in runs:
-        cameras = ", ".join(run["eval_cameras"])
+        cameras = ", ".join(run["eval_cameras"]) or "as trained"
         training = run["training"]
+        minutes = run.get("train_minutes")
+        took = "-" if minutes is None else f"{minutes:.1f}"
         lines.append(
-            f"| {run['label']} | {run['policy_type']} | {run['encoder']} | {cameras} | {training} | "
+            f"| {run['label']} | {run['policy_type']} | {run['encoder']} | {cameras} | {training} | {took} | "
             f"`{run['command']}` |"
         )
     verdicts = [f"- {run['label']}: {run['verdict']['text']}" for run in runs]
@@ -191,7 +209,7 @@ def _closed_loop_section(runs: list[dict], baselines: dict) -> list[str]:
         "progress: the share of the recorded motion covered at the end; start delay: when the arm had "
         "covered a tenth of it, against the recording. The cameras replay the recording, so they show "
         "arm 2 where it was recorded, not where the policy put it: a cue no real arm gives, which is "
-        "why every recipe row also runs with constant images.",
+        "why every row also runs without images (constant images, or no camera).",
         "",
         "| row | " + " | ".join(CLOSED_LOOP_HEADERS) + " | below hold on every trial | target |",
         "|" + "---|" * (len(CLOSED_LOOP_HEADERS) + 3),
@@ -230,6 +248,37 @@ def _closed_loop_section(runs: list[dict], baselines: dict) -> list[str]:
         ]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return [*lines, ""]
+
+
+WINNER_METRICS = (
+    ("one step AvgPE", "AvgPE_mm", None),
+    ("one step MaxPE", "MaxPE_mm", None),
+    ("closed-loop mean distance", None, "distance_mean_mm"),
+    ("closed-loop end distance", None, "distance_end_mm"),
+)
+
+
+def _winners(runs: list[dict], baselines: dict) -> list[str]:
+    """Which row of experiment 7, and which baseline, is best on each metric (lowest), said in words."""
+    lines = ["Best on each metric (lowest), and the best baseline beside it:", ""]
+    for words, one_step, loop in WINNER_METRICS:
+
+        def value(run: dict, one_step=one_step, loop=loop) -> float:
+            return run["overall"][POLICY][one_step] if one_step else run["closed_loop"]["overall"][loop]
+
+        best = min(runs, key=value)
+        if one_step:
+            floor = {n: m[one_step] for n, m in runs[0]["overall"].items() if n != POLICY}
+        else:
+            floor = {n: f["overall"][loop] for n, f in baselines.items() if n != RECORDED}
+        name = min(floor, key=floor.get) if floor else None
+        beside = f"; best baseline {name} {_figure(floor[name])} mm" if name else ""
+        lines.append(f"- {words}: **{best['label']}** ({_figure(value(best))} mm{beside}).")
+    return [*lines, ""]
+
+
+def _figure(value: float) -> str:
+    return format_value(value) if value < 0.1 else f"{value:.2f}"
 
 
 def _vision_section(runs: list[dict]) -> list[str]:

@@ -1,7 +1,7 @@
 """LeRobot's own ACT and Diffusion Policy on the synthetic conversion: a few steps of lerobot-train,
 absolute (plain lerobot-train, its own options) and relative (lerobot_dvrk.training.processor_train),
-then scored offline by `lerobot-dvrk evaluate`'s rollout beside the baselines, chunks served as LeRobot
-serves them. Tiny models (ACT's transformer and Diffusion's U-Net a few channels wide, 48x60 frames).
+then scored offline by `lerobot-dvrk evaluate`'s rollout beside the baselines and in closed loop on the
+simulated dVRK, chunks served as LeRobot serves them. Tiny models (ACT's transformer and Diffusion's U-Net a few channels wide, 48x60 frames).
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ from packaging.version import Version
 
 from lerobot_dvrk.core.lerobot_compat import LEROBOT_VERSION
 from lerobot_dvrk.core.schema import SETPOINT, STATE, image_key
+from lerobot_dvrk.evaluation.closed_loop_controllers import PolicyController
+from lerobot_dvrk.evaluation.closed_loop_runner import run_closed_loop
 from lerobot_dvrk.evaluation.evaluate import evaluate_policy
 from lerobot_dvrk.evaluation.predictions import POLICY
 from lerobot_dvrk.evaluation.replay_data import ReplayDataset
@@ -165,3 +167,25 @@ def test_a_relative_act_serves_each_chunk_from_the_pose_it_was_predicted_at(chec
     np.testing.assert_allclose(
         moved.predictions[POLICY][served], episode.predictions[POLICY][served], atol=1e-9
     )
+
+
+@pytest.mark.parametrize(
+    "policy,relative", [("act", None), ("act", "tool"), ("diffusion", None), ("diffusion", "base")]
+)
+def test_act_and_diffusion_drive_the_simulated_arm_over_a_whole_trial(policy, relative, checkpoints, replay):
+    """In closed loop (the runner of `lerobot-dvrk closed-loop`), each command through the robot's guard.
+    An absolute ACT's first chunk is its offline one (both see the recorded pose and frame at t = 0; a
+    policy reading the setpoint sees none yet in the loop), and ACT's loop is deterministic."""
+    checkpoint = checkpoints(policy, relative)
+    result = run_closed_loop(PolicyController.from_pretrained(checkpoint), replay, TRIAL)
+    assert result.metrics["n_steps"] == replay.length(TRIAL)
+    assert np.isfinite(result.commands).all() and np.isfinite(result.states).all()
+    if relative == "tool":  # small motions from the measured pose: shortened perhaps, never refused
+        assert result.metrics["refused"] == 0
+    if policy == "act":  # Diffusion samples each chunk from noise: two runs differ
+        again = run_closed_loop(PolicyController.from_pretrained(checkpoint), replay, TRIAL)
+        np.testing.assert_array_equal(again.commands, result.commands)
+    if policy == "act" and relative is None:
+        _, (episode,) = evaluate_policy(checkpoint, replay, [TRIAL], [None])
+        served = slice(0, N_ACTION_STEPS)
+        np.testing.assert_allclose(result.commands[served], episode.predictions[POLICY][served], atol=1e-6)
