@@ -27,6 +27,7 @@ from lerobot_dvrk.core.lerobot_compat.policies import (
     OBS_STATE,
     FeatureType,
     PolicyFeature,
+    PolicyProcessorPipeline,
 )
 from lerobot_dvrk.core.schema import (
     CAMERAS,
@@ -39,6 +40,7 @@ from lerobot_dvrk.core.schema import (
     image_key,
 )
 from lerobot_dvrk.evaluation.metrics import DEFAULT_THRESHOLD_DEG, DEFAULT_THRESHOLD_MM
+from lerobot_policy_dvrk.processor_extra_state import ExtraStateStep
 
 ENV_TYPE = "dvrk_replay"
 GYM_ID = "lerobot_env_dvrk/DvrkReplay-v0"
@@ -83,6 +85,12 @@ class DvrkReplayEnvConfig(EnvConfig):
     """The env's observations and action as lerobot-eval before 0.7 reads them from the config (0.7
     reads them from the env itself)."""
     features_map: dict[str, str] = field(default_factory=dict)
+    extra_state: list[str] = field(default_factory=list)
+    """The observation vectors a LeRobot policy trained with processor_train's `--extra-state` reads as
+    `observation.environment_state`, in the same order. LeRobot 0.7's lerobot-eval checks every input
+    feature of a checkpoint against the env before it runs it, and the env serves each vector under its
+    own name, so the env builds that vector here (in its preprocessor, with the policy's own step);
+    before 0.7 the policy's step reads it from the env's packed vector and this is not needed."""
 
     def __post_init__(self):
         unknown = [c for c in self.cameras if c not in CAMERAS]
@@ -103,6 +111,12 @@ class DvrkReplayEnvConfig(EnvConfig):
     @property
     def package_name(self) -> str:
         return __name__
+
+    def get_env_processors(self):
+        """(preprocessor, postprocessor) lerobot-eval runs between the env and the policy's own: the
+        extra state, where the env serves its vectors by name (LeRobot 0.7)."""
+        steps = [ExtraStateStep(keys=list(self.extra_state))] if self.extra_state and gym_sim_settings else []
+        return PolicyProcessorPipeline(steps=steps), PolicyProcessorPipeline(steps=[])
 
     @property
     def gym_id(self) -> str:

@@ -18,6 +18,7 @@ import torch
 
 from lerobot_dvrk.core.lerobot_compat.policies import (
     OBS_ENV_STATE,
+    FeatureType,
     ObservationProcessorStep,
     PipelineFeatureType,
     PolicyFeature,
@@ -58,7 +59,13 @@ class ExtraStateStep(ObservationProcessorStep):
     def transform_features(
         self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
     ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
-        return features
+        """The observation gains `observation.environment_state`, as wide as the keys together."""
+        widths = dict(ENVIRONMENT_STATE)
+        observed = dict(features.get(PipelineFeatureType.OBSERVATION, {}))
+        observed[OBS_ENV_STATE] = PolicyFeature(
+            type=FeatureType.ENV, shape=(sum(widths[k] for k in self.keys),)
+        )
+        return {**features, PipelineFeatureType.OBSERVATION: observed}
 
 
 def _unpacked(packed: torch.Tensor | None, key: str) -> torch.Tensor:

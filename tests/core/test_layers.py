@@ -42,7 +42,7 @@ MAY_IMPORT = {
     "policies": {"core", "compat", "policies"},
     "evaluation": {"core", "compat", "conversion", "policies", "robot", "evaluation"},
     "training": {"core", "compat", "conversion", "policies", "evaluation", "training"},
-    "env": {"core", "compat", "evaluation", "env"},
+    "env": {"core", "compat", "policies", "evaluation", "env"},
     "robot": {"core", "compat", "robot"},
     "teleoperator": {"core", "compat", "robot", "teleoperator"},
     "cli": set(LAYERS),

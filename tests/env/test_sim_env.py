@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.lerobot_cli import run_script
+from helpers.lerobot_cli import dataset_args, pretrained, run_script, tiny_args
+from helpers.lerobot_policies import relative_act
 from packaging.version import Version
 
 from lerobot_dvrk.core.lerobot_compat import LEROBOT_VERSION
@@ -137,3 +138,38 @@ def test_lerobot_eval_runs_a_checkpoint_in_closed_loop(lstm_checkpoint, syntheti
         recorded = [e["metrics"] for task in info["per_task"] for e in task["metrics"]["per_episode"]]
         assert sorted(r["trial"] for r in recorded) == [3, 4]
         assert all("policy/distance_mean_mm" in r and "hold/distance_mean_mm" in r for r in recorded)
+
+
+@pytest.mark.skipif(Version("0.6") > LEROBOT_VERSION, reason="relative actions from LeRobot 0.6 on")
+def test_lerobot_eval_runs_a_relative_act_in_closed_loop(synthetic_dataset, tmp_path):
+    """LeRobot's ACT trained on motions from the measured pose (setpoint as extra state), stepped by
+    lerobot-eval through the guard to the simulated arm: a new chunk every step before LeRobot 0.7, two
+    served from one anchor from 0.7 on (lerobot-eval holds it)."""
+    n_action_steps = 2 if LEROBOT_VERSION >= NAMED_VECTORS_SINCE else 1
+    run = tmp_path / "act"
+    tiny = [a for a in tiny_args() if not a.startswith("--policy.image_size")]
+    act = relative_act(f"--extra-state={SETPOINT}", chunk_size=4)
+    train = [*act, f"--policy.n_action_steps={n_action_steps}", "--policy.device=cpu", *tiny]
+    run_script(
+        sys.executable,
+        *train,
+        *dataset_args(synthetic_dataset),
+        "--steps=1",
+        f"--output_dir={run}",
+        cwd=tmp_path,
+    )
+    metrics = tmp_path / "episodes.jsonl"
+    args = [f"--policy.path={pretrained(run, 1)}", "--policy.device=cpu", "--env.type=dvrk_sim"]
+    args += [f"--env.dataset_root={synthetic_dataset}", "--env.episodes=4", f"--env.metrics_path={metrics}"]
+    args += [
+        "--env.cameras=[p2_left]",
+        f"--env.extra_state=[{SETPOINT}]",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+    ]
+    args.append(f"--output_dir={tmp_path / 'eval'}")
+    run_script(Path(sys.executable).with_name("lerobot-eval"), *args, cwd=tmp_path)
+    (episode,) = [json.loads(line) for line in metrics.read_text().splitlines()]
+    policy = episode["metrics"]["policy"]
+    assert episode["trial"] == 4 and policy["n_steps"] == ReplayDataset(synthetic_dataset).length(4)
+    assert policy["refused"] == 0 and 0 < policy["AvgPE_mm"] < 5  # motions from the pose: millimetres at most

@@ -1,7 +1,8 @@
 """LeRobot's own ACT and Diffusion Policy on the synthetic conversion: a few steps of lerobot-train,
 absolute (plain lerobot-train, its own options) and relative (lerobot_dvrk.training.processor_train),
 then scored offline by `lerobot-dvrk evaluate`'s rollout beside the baselines and in closed loop on the
-simulated dVRK, chunks served as LeRobot serves them. Tiny models (ACT's transformer and Diffusion's U-Net a few channels wide, 48x60 frames).
+simulated dVRK, chunks served as LeRobot serves them. Tiny models (ACT's transformer and Diffusion's
+U-Net a few channels wide, 48x60 frames).
 """
 
 from __future__ import annotations
