@@ -240,7 +240,11 @@ def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthe
             env=ros_env(sim.domain),
         )
         deadline = time.monotonic() + 300
-        while len(sim.events("started")) < 2:
+        # The second episode under way: the sim starts a trial after the first episode was saved (a
+        # start counted alone could be the sim rewinding after a pause inside the first episode).
+        while not (saved := first_episode_saved_at(tmp_path / "killed")) or not any(
+            e["t"] > saved for e in sim.events("started")
+        ):
             assert process.poll() is None and time.monotonic() < deadline, process.stdout.read()[-3000:]
             time.sleep(0.05)
         until_goals = len(sim.events("servo_cp")) + 5
@@ -261,6 +265,15 @@ def test_ctrl_c_stops_the_arm_and_a_dead_sim_keeps_the_episodes_before_it(synthe
     assert json.loads((imported / "meta" / "info.json").read_text())["total_episodes"] == 1
     trial = trial_rows(synthetic_dataset, 0)
     assert_this_sample_or_an_earlier_one(rows["action"], trial["action"], "action")
+
+
+def first_episode_saved_at(root: Path) -> float | None:
+    """When lerobot-record first wrote the dataset's frames (on saving its first episode), on the
+    monotonic clock of the sim's events; None before."""
+    written = (
+        [f.stat().st_mtime for f in (root / "data").rglob("*.parquet")] if (root / "data").is_dir() else []
+    )
+    return min(written) - (time.time() - time.monotonic()) if written else None
 
 
 def assert_this_sample_or_an_earlier_one(values: np.ndarray, trial: np.ndarray, key: str) -> np.ndarray:
