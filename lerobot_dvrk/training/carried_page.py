@@ -44,7 +44,6 @@ def carry_page_sections(results: dict, page: Path) -> dict:
     if main:
         earlier.append({"command": header["command"], "date": header["date"], "experiments": main})
     carried = {
-        "experiments": [str(n) for n in sorted(kept)],
         "sections": {str(n): body for n, body in sorted(kept.items())},
         # the old summary names the best of all its runs: kept only if none of its experiments is re-run
         "summary": summary if not covered & ran else None,
@@ -58,7 +57,7 @@ def drop_rerun(carried: dict, ran: set[int]) -> dict | None:
     if not sections:
         return None
     summary = carried.get("summary") if len(sections) == len(carried["sections"]) else None
-    return {"experiments": list(sections), "sections": sections, "summary": summary}
+    return {"sections": sections, "summary": summary}
 
 
 def _split(text: str) -> tuple[dict, dict[int, str], str | None, set[int]]:
@@ -75,9 +74,8 @@ def _split(text: str) -> tuple[dict, dict[int, str], str | None, set[int]]:
         if match := GENERATED.match(line):
             header.update(command=match["command"], date=match["date"])
         elif match := EARLIER.match(line):
-            numbers = [int(n) for n in match["experiments"].replace(" ", "").split(",") if n]
             header["earlier"].append(
-                {"command": match["command"], "date": match["date"], "experiments": numbers}
+                {"command": match["command"], "date": match["date"], "experiments": _numbers(match)}
             )
     sections: dict[int, str] = {}
     summary, covered = None, None
@@ -90,6 +88,11 @@ def _split(text: str) -> tuple[dict, dict[int, str], str | None, set[int]]:
         elif block[0] == "## Summary":
             notes = [m for line in block if (m := SUMMARY_OF.match(line))]
             if notes:
-                covered = {int(n) for n in notes[0]["experiments"].replace(" ", "").split(",")}
+                covered = set(_numbers(notes[0]))
             summary = "\n".join(line for line in block if not SUMMARY_OF.match(line)).rstrip()
     return header, sections, summary, set(sections) if covered is None else covered
+
+
+def _numbers(match: re.Match) -> list[int]:
+    """The experiment numbers of a match's `experiments` group ("1, 2, 3")."""
+    return [int(n) for n in match["experiments"].replace(" ", "").split(",") if n]

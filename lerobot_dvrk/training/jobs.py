@@ -19,7 +19,7 @@ from pathlib import Path
 
 from lerobot_dvrk.core.lerobot_compat.runtime import LEROBOT_TRAIN_MODULE
 from lerobot_dvrk.core.lerobot_compat.tracking import TRACKER_OFF_ARGS
-from lerobot_dvrk.training.experiments import Preset, Run
+from lerobot_dvrk.training.experiments import Budget, Preset, Run
 
 CHECKPOINT = Path("checkpoints") / "last" / "pretrained_model"
 PROCESSOR_TRAIN_MODULE = "lerobot_dvrk.training.processor_train"
@@ -87,7 +87,7 @@ def training_job(
         # torch's default threads.
         policy.update(run.policy_args)
         arguments = _arguments(
-            run, preset, dataset_root, repo_id, train_episodes, output_dir, n_steps, policy
+            run, preset, dataset_root, repo_id, train_episodes, output_dir, n_steps, budget, policy
         )
         return TrainingJob(run, output_dir, tuple(arguments), processor_options=run.processor_options)
     image_size = run.image_size or preset.image_size
@@ -100,7 +100,9 @@ def training_job(
     )
     if encoder_checkpoint is not None:
         policy["encoder_checkpoint"] = str(encoder_checkpoint)
-    arguments = _arguments(run, preset, dataset_root, repo_id, train_episodes, output_dir, n_steps, policy)
+    arguments = _arguments(
+        run, preset, dataset_root, repo_id, train_episodes, output_dir, n_steps, budget, policy
+    )
     cache = None if frame_caches is None else Path(frame_caches) / f"{image_size}px"
     return TrainingJob(run, output_dir, tuple(arguments), cache, preset.train_threads)
 
@@ -113,6 +115,7 @@ def _arguments(
     train_episodes: list[int],
     output_dir: Path,
     n_steps: int,
+    budget: Budget,
     policy: dict[str, str],
 ) -> list[str]:
     """lerobot-train's arguments of a run with these `--policy.*` settings."""
@@ -123,7 +126,7 @@ def _arguments(
         *(f"--policy.{key}={value}" for key, value in policy.items()),
         f"--output_dir={output_dir}",
         f"--steps={n_steps}",
-        f"--batch_size={preset.budget(run).batch_size}",
+        f"--batch_size={budget.batch_size}",
         f"--num_workers={preset.num_workers}",
         f"--save_freq={n_steps}",
         f"--log_freq={max(1, n_steps // 10)}",

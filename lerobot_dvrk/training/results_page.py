@@ -96,7 +96,7 @@ def _summary(results: dict) -> list[str]:
     if carried and carried.get("summary"):
         lines = [carried["summary"], ""]
         if runs:
-            numbers = carried["experiments"]
+            numbers = list(carried["sections"])
             what = f"experiment{'s' if len(numbers) > 1 else ''} {', '.join(numbers)}"
             lines += [f"*The summary above is of {what} only.*", ""]
         return lines
