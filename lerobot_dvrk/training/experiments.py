@@ -243,7 +243,7 @@ PRESETS: dict[str, Preset] = {
             "images and with constant images. Experiment 7: ACT (dim 128, 2 encoder layers and 1 decoder "
             "layer, chunks of 10, 2 served, learning rate 1e-4) and Diffusion Policy (U-Net 64-128, "
             "horizon 8, 4 served, 10 denoising steps, warm-up 50), ResNet18 from random weights, one "
-            "camera (p1_left) at 48x60 or none, 500 steps of batch 32, torch's default threads, frames "
+            "camera (p1_left) at 48x60 or none, 400 steps of batch 32, torch's default threads, frames "
             "decoded by LeRobot. h264 videos when reproduce converts (--raw-dir)."
         ),
         device="cpu",
@@ -270,7 +270,7 @@ PRESETS: dict[str, Preset] = {
             ("act", CPU_ACT),
             ("diffusion", CPU_DIFFUSION),
         ),
-        lerobot_budget=Budget(batch_size=32, steps=500),
+        lerobot_budget=Budget(batch_size=32, steps=400),
         lerobot_frame=(48, 60),
     ),
     "tiny": Preset(

@@ -306,7 +306,9 @@ def test_lerobot_policies_come_absolute_and_relative_with_and_without_a_camera()
             "python -m lerobot_dvrk.training.processor_train"
         )
         arguments = dict(a.removeprefix("--").split("=", 1) for a in job.arguments)
-        assert arguments["steps"] == "500" and arguments["batch_size"] == "32" and arguments["seed"] == "1000"
+        budget = PRESETS["cpu"].lerobot_budget  # not the recipe's 1000 steps of batch 256
+        assert (arguments["steps"], arguments["batch_size"]) == (str(budget.steps), str(budget.batch_size))
+        assert arguments["seed"] == "1000"
         assert "policy.encoder" not in arguments and arguments["policy.type"] == run.policy_type
     recipe = {
         r.name: r for r in plan_runs(PRESETS["cpu"], [6, 7]) if r.experiment == 7 and r.group != "lerobot"
