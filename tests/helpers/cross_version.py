@@ -75,9 +75,9 @@ def policy_actions(checkpoint: str, root: str, repo_id: str) -> dict[str, np.nda
     from lerobot_dvrk.core.lerobot_compat.runtime import load_pretrained_policy
     from lerobot_policy_dvrk import bind_chunk_anchor
 
-    torch.manual_seed(0)
     policy, pre, post = load_pretrained_policy(checkpoint)
     bind_chunk_anchor(policy, pre)  # a relative-action chunking policy serves its chunks from one anchor
+    torch.manual_seed(0)  # after loading, whose draws may differ by release: Diffusion samples the same noise
     dataset = LeRobotDataset(repo_id, root=root)
     policy.reset()
     actions = []

@@ -6,8 +6,8 @@ loads it and stepped on the same frames under both releases (helpers/cross_versi
 release's checkpoint acts the same under the newer; the newer's is refused by the older, with a
 CheckpointVersionError that names each field its config.json has that the older lacks
 (CONFIG_FIELDS_ADDED: `pretrained_revision` from 0.6 on, `dtype` from 0.7 on) and the releases.
-The same holds for LeRobot's ACT trained with this package's steps (relative actions, extra state,
-resize) where both releases have the relative-action pair (0.6 on).
+The same holds for LeRobot's ACT and Diffusion Policy trained with this package's steps (relative
+actions, extra state, resize) where both releases have the relative-action pair (0.6 on).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from helpers import cross_version
 from helpers.lerobot_cli import LSTM, REPO_ID, dataset_args, pretrained, tiny_args
-from helpers.lerobot_policies import relative_act
+from helpers.lerobot_policies import relative_act, relative_diffusion
 from helpers.other_lerobot import finish, other_lerobot  # noqa: F401 (fixture)
 from packaging.version import Version
 
@@ -116,52 +116,70 @@ def test_the_newer_releases_checkpoint_is_refused_by_the_older_naming_each_new_f
     assert f"saved with LeRobot >= {latest}" in message and f"installed LeRobot {older}" in message
 
 
-ACT = (*relative_act("--extra-state=observation.arm2.setpoint", chunk_size=6), "--policy.n_action_steps=3")
-"""LeRobot's ACT with this package's steps (extra state, resize, relative actions): its processors'
-saved steps cross releases too. Chunks of 3 served from one anchor over the 12 control steps."""
+EXTRA_STATE = "--extra-state=observation.arm2.setpoint"
+LEROBOT_POLICIES = {
+    "act": (*relative_act(EXTRA_STATE, chunk_size=6), "--policy.n_action_steps=3"),
+    "diffusion": relative_diffusion(EXTRA_STATE, horizon=8, n_action_steps=4),
+}
+"""LeRobot's ACT and Diffusion with this package's steps (extra state, resize, relative actions): their
+processors' saved steps cross releases too. Chunks of 3 (ACT) or 4 (Diffusion, sampled from the same
+seed under both releases) served from one anchor over the 12 control steps."""
 RELATIVE_SINCE = Version("0.6")
 """The first LeRobot with a relative/absolute action pair to build on (docs/policies.md)."""
 
 
-def _start_act_training(python: Path, release: str, root: Path, run: Path, cwd: Path) -> subprocess.Popen:
-    """lerobot-train of ACT with this package's steps, in the venv of `python` (LeRobot `release`)."""
-    args = [*ACT, "--policy.device=cpu", *dataset_args(root), f"--steps={STEPS}", f"--output_dir={run}"]
-    args += [a for a in tiny_args(release) if not a.startswith("--policy.image_size")]
+def _start_training(
+    python: Path, policy: str, release: str, root: Path, run: Path, cwd: Path
+) -> subprocess.Popen:
+    """lerobot-train of `policy` with this package's steps, in the venv of `python` (LeRobot `release`)."""
+    args = [*LEROBOT_POLICIES[policy], "--policy.device=cpu", *dataset_args(root), f"--steps={STEPS}"]
+    args += [
+        f"--output_dir={run}",
+        *(a for a in tiny_args(release) if not a.startswith("--policy.image_size")),
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     return subprocess.Popen(
         [str(python), *args], cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
 
 
-@pytest.fixture(scope="module")
-def act_actions(other_lerobot, synthetic_dataset, tmp_path_factory):  # noqa: F811 (fixture)
-    """{(training release, loading release): the actions of a relative ACT, or the refusal's message}."""
+@pytest.fixture(scope="module", params=list(LEROBOT_POLICIES))
+def relative_actions(request, other_lerobot, synthetic_dataset, tmp_path_factory):  # noqa: F811 (fixture)
+    """{(training release, loading release): the actions of a relative ACT or Diffusion Policy, or the
+    refusal's message}."""
     this, other = str(LEROBOT_VERSION), other_lerobot.version
     if min(Version(this), Version(other)) < RELATIVE_SINCE:
         pytest.skip(f"relative actions need LeRobot >= {RELATIVE_SINCE} on both sides ({this}, {other})")
-    work = tmp_path_factory.mktemp("cross_version_act")
-    runs = {release: work / f"act_{release}" for release in (this, other)}
+    work = tmp_path_factory.mktemp(f"cross_version_{request.param}")
+    runs = {release: work / f"{request.param}_{release}" for release in (this, other)}
     pythons = {this: Path(sys.executable), other: other_lerobot.python}
     for release in (other, this):  # one after the other: two trainings would share two cores
-        finish(_start_act_training(pythons[release], release, synthetic_dataset, runs[release], work))
+        training = _start_training(
+            pythons[release], request.param, release, synthetic_dataset, runs[release], work
+        )
+        finish(training)
     checkpoints = {release: pretrained(run, STEPS) for release, run in runs.items()}
     return _stepped_under_both(other_lerobot, checkpoints, synthetic_dataset, work)
 
 
-def test_a_relative_act_of_the_older_release_acts_the_same_under_the_newer(act_actions):
-    older, newer = _older_newer(act_actions)
+def test_a_relative_lerobot_policy_of_the_older_release_acts_the_same_under_the_newer(relative_actions):
+    older, newer = _older_newer(relative_actions)
     for version in (older, newer):
-        own = act_actions[version, version]
+        own = relative_actions[version, version]
         assert isinstance(own, np.ndarray) and own.shape == (cross_version.STEPS, 7), own
-    assert isinstance(act_actions[older, newer], np.ndarray), act_actions[older, newer]
-    np.testing.assert_allclose(act_actions[older, newer], act_actions[older, older], rtol=0, atol=1e-6)
-    moved = np.abs(np.diff(act_actions[older, older][:, :3], axis=0)).max()
+    assert isinstance(relative_actions[older, newer], np.ndarray), relative_actions[older, newer]
+    np.testing.assert_allclose(
+        relative_actions[older, newer], relative_actions[older, older], rtol=0, atol=1e-6
+    )
+    moved = np.abs(np.diff(relative_actions[older, older][:, :3], axis=0)).max()
     assert moved > 1e-7  # new chunks start from new measured poses: the comparison is not of constants
 
 
-def test_a_relative_act_of_the_newer_release_is_refused_by_the_older_naming_each_new_field(act_actions):
-    older, newer = _older_newer(act_actions)
-    message = act_actions[newer, older]
+def test_a_relative_lerobot_policy_of_the_newer_release_is_refused_by_the_older_naming_each_new_field(
+    relative_actions,
+):
+    older, newer = _older_newer(relative_actions)
+    message = relative_actions[newer, older]
     assert isinstance(message, str), f"a checkpoint of LeRobot {newer} loaded in {older}: update the docs"
     for field, release in CONFIG_FIELDS_ADDED.items():
         if Version(older) < Version(release) <= Version(newer):
