@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers.lerobot_cli import REPO_ID, dataset_args, lerobot_train, pretrained, run_script, tiny_args
+from helpers.lerobot_policies import TINY_DIFFUSION
 from packaging.version import Version
 
 from lerobot_dvrk.core.lerobot_compat import LEROBOT_VERSION
@@ -51,15 +52,10 @@ POLICIES = {
         f"--policy.n_action_steps={N_ACTION_STEPS}",
     ],
     "diffusion": [
-        "--policy.type=diffusion",
-        "--policy.pretrained_backbone_weights=null",
-        "--policy.down_dims=[16,32]",
+        *TINY_DIFFUSION,
         "--policy.horizon=8",
         f"--policy.n_action_steps={N_ACTION_STEPS}",
         "--policy.drop_n_last_frames=3",
-        "--policy.spatial_softmax_num_keypoints=8",
-        "--policy.diffusion_step_embed_dim=16",
-        "--policy.num_inference_steps=2",
     ],
 }
 SIZE = (48, 60)
